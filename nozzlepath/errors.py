@@ -1,0 +1,33 @@
+"""The one error hierarchy of nozzlepath: every refusal the library makes is one of these."""
+
+
+class NozzlePathError(Exception):
+    """Base of every error nozzlepath raises on purpose."""
+
+
+class InputError(NozzlePathError, ValueError):
+    """A bad input value: the message names the value and the valid range or choices (CLI exit 2)."""
+
+
+class SurfaceError(InputError):
+    """The design surface (Z-map) cannot be read or is not a valid height map."""
+
+
+class NozzleError(InputError):
+    """A nozzle geometry field is out of range or inconsistent with another."""
+
+
+class ParameterError(InputError):
+    """A planning, extrusion, simulation or tuning parameter is out of range."""
+
+
+class GCodeError(InputError):
+    """G-code that cannot be read or simulated; the message names the line."""
+
+
+class UnprintableError(NozzlePathError):
+    """The nozzle cannot reach the whole design surface (CLI exit 3); carries the printability report."""
+
+    def __init__(self, message, report=None):
+        super().__init__(message)
+        self.report = report

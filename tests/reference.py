@@ -1,0 +1,43 @@
+"""Brute-force references for the tests, written independently of nozzlepath's fast code."""
+
+import math
+
+import numpy as np
+
+
+def envelope_cells(nozzle, dx, dy, h):
+    """T (mm) at integer/fractional offsets (cells), closed footprints with a 1e-9 cells^2 slack."""
+    rt = nozzle.tip_diameter_mm / 2 / h
+    rc = rt + nozzle.cone_height_mm * math.tan(math.radians(nozzle.half_angle_deg)) / h
+    rb = max(rc, (nozzle.body_diameter_mm or 0) / 2 / h)
+    cot = 1 / math.tan(math.radians(nozzle.half_angle_deg))
+    d2 = dx * dx + dy * dy
+    r = np.sqrt(d2)
+    t = np.where(r <= rt, 0.0, np.minimum((r - rt) * cot * h, nozzle.cone_height_mm))
+    t = np.where(d2 <= rb * rb + 1e-9, t, np.inf)
+    if nozzle.block_size_mm is not None:
+        w, d = nozzle.block_size_mm
+        ox, oy = nozzle.block_offset_mm
+        x0, x1, y0, y1 = (ox - w / 2) / h, (ox + w / 2) / h, (oy - d / 2) / h, (oy + d / 2) / h
+        e = 1e-9
+        inb = (dx >= x0 - e) & (dx <= x1 + e) & (dy >= y0 - e) & (dy <= y1 + e)
+        t = np.where(inb, np.minimum(t, nozzle.block_height_mm), t)
+    return t
+
+
+def brute_cspace_points(z, h, nozzle, qi, qj):
+    """max over all samples p of S(p) - T(p - q) at grid-unit points (qi, qj); NaN if none in reach."""
+    ii, jj = np.nonzero(np.isfinite(z))
+    s = z[ii, jj]
+    out = np.empty(len(qi))
+    for k, (a, b) in enumerate(zip(qi, qj)):
+        v = s - envelope_cells(nozzle, jj - b, ii - a, h)
+        m = v.max() if v.size else -np.inf
+        out[k] = m if np.isfinite(m) else np.nan
+    return out
+
+
+def brute_ito(z, h, nozzle):
+    ny, nx = z.shape
+    qi, qj = np.mgrid[0:ny, 0:nx]
+    return brute_cspace_points(z, h, nozzle, qi.ravel().astype(float), qj.ravel().astype(float)).reshape(ny, nx)

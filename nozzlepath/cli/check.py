@@ -1,0 +1,41 @@
+"""`nozzlepath check`: can this nozzle print this surface? Where not, why, and which nozzle would."""
+
+from __future__ import annotations
+
+from ..cspace import nl_surface
+from ..fileio import write_json_atomic
+from ..printability import DEFAULT_TOL_MM, check_printability, validate_tol
+from .common import EXIT_OK, EXIT_UNPRINTABLE, add_nozzle_args, add_surface_args, nozzle_from_args, surface_from_args
+from .paths import require_suffix
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "check",
+        help="printability check: unreachable area, largest gap, limiting nozzle part, nozzle that would do",
+        description="Exit 0 if the nozzle reaches the whole surface within --tol, 3 if not.",
+    )
+    add_surface_args(p)
+    add_nozzle_args(p)
+    p.add_argument("--tol", type=float, default=DEFAULT_TOL_MM, metavar="MM",
+                   help=f"largest allowed gap between tip and surface (default {DEFAULT_TOL_MM})")
+    p.add_argument("--json", metavar="REPORT", help="write the report as JSON")
+    p.add_argument("--plot", metavar="GAP.png", help="plot surface, NL-surface and gap field")
+    return p
+
+
+def run(args) -> int:
+    tol = validate_tol(args.tol)
+    require_suffix(args.json, ".json", "--json")
+    require_suffix(args.plot, ".png", "--plot")
+    zmap = surface_from_args(args)
+    nls = nl_surface(zmap, nozzle_from_args(args))
+    report = check_printability(nls, tol)
+    print(report.summary())
+    if args.json:
+        write_json_atomic(args.json, report.to_dict())
+    if args.plot:
+        from ..plot_check import plot_gap
+
+        plot_gap(nls, report, args.plot)
+    return EXIT_OK if report.printable else EXIT_UNPRINTABLE

@@ -1,0 +1,33 @@
+"""`nozzlepath ito`: the NL-surface (inverse tool offset) of a Z-map, on the same grid."""
+
+from __future__ import annotations
+
+import sys
+
+from ..cspace import nl_surface
+from ..fileio import write_npy_atomic
+from .common import add_nozzle_args, add_surface_args, nozzle_from_args, surface_from_args
+from .paths import require_suffix
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "ito",
+        help="compute the NL-surface (C-space of nozzle-tip heights) of a Z-map",
+        description="Write the inverse tool offset of SURFACE for the nozzle as a .npy of the same shape "
+        "(mm; NaN where no surface sample is within the nozzle's reach).",
+    )
+    add_surface_args(p)
+    p.add_argument("-o", "--output", required=True, metavar="NL.npy", help="output .npy file")
+    add_nozzle_args(p)
+    return p
+
+
+def run(args) -> int:
+    require_suffix(args.output, ".npy", "--output")
+    zmap = surface_from_args(args)
+    nozzle = nozzle_from_args(args)
+    nls = nl_surface(zmap, nozzle)
+    write_npy_atomic(args.output, nls.z_nl)
+    print(f"wrote {args.output}: NL-surface {zmap.shape[0]} x {zmap.shape[1]} at {zmap.spacing_mm:g} mm", file=sys.stderr)
+    return 0

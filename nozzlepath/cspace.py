@@ -27,7 +27,11 @@ _STACK = 512
 
 
 def _kernel_params(nozzle: Nozzle, h: float) -> np.ndarray:
-    """Envelope parameters in grid units: (r_tip, r_reach^2, slope per cell, cone_h, has_block, bx0, bx1, by0, by1, block_h)."""
+    """Envelope parameters in grid units.
+
+    (r_tip, r_reach^2, slope per cell, cone_h, has_block, bx0, bx1, by0, by1, block_h): radii and block
+    bounds in cells, heights in mm.
+    """
     rb = nozzle.reach_radius_mm / h
     if nozzle.has_block:
         x0, x1, y0, y1 = (v / h for v in nozzle.block_bounds_mm())

@@ -25,7 +25,8 @@ def plot_gap(nls, report, path) -> None:
         im = ax.imshow(data, origin="lower", extent=ext, vmin=vmin, vmax=vmax, cmap="viridis")
         fig.colorbar(im, ax=ax, shrink=0.85)
         ax.set_title(title)
-    im = axes[2].imshow(g, origin="lower", extent=ext, cmap="magma", vmin=0, vmax=max(float(np.nanmax(g)), report.tol_mm))
+    gmax = max(float(np.nanmax(g)), report.tol_mm)
+    im = axes[2].imshow(g, origin="lower", extent=ext, cmap="magma", vmin=0, vmax=gmax)
     fig.colorbar(im, ax=axes[2], shrink=0.85)
     bad = np.nan_to_num(g, nan=0.0) > report.tol_mm
     if bad.any():

@@ -26,7 +26,7 @@ def add_nozzle_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--tip-diameter", type=float, metavar="MM", help="flat tip face diameter (default 0 = point tip)")
     g.add_argument("--half-angle", type=float, metavar="DEG", help="cone half-angle from the nozzle axis (default 40)")
     g.add_argument("--cone-height", type=float, metavar="MM", help="cone height above the tip (default 2.0)")
-    g.add_argument("--body-diameter", type=float, metavar="MM", help="flat shoulder at the cone's top out to this diameter")
+    g.add_argument("--body-diameter", type=float, metavar="MM", help="shoulder at the cone top out to this diameter")
     g.add_argument("--block", metavar="WxD", help="heater block footprint W x D (x by y) in mm, e.g. 20x16")
     g.add_argument("--block-height", type=float, metavar="MM", help="height of the block's flat bottom above the tip")
     g.add_argument("--block-offset", metavar="DX,DY", help="block centre offset from the nozzle axis (default 0,0)")

@@ -29,5 +29,6 @@ def run(args) -> int:
     nozzle = nozzle_from_args(args)
     nls = nl_surface(zmap, nozzle)
     write_npy_atomic(args.output, nls.z_nl)
-    print(f"wrote {args.output}: NL-surface {zmap.shape[0]} x {zmap.shape[1]} at {zmap.spacing_mm:g} mm", file=sys.stderr)
+    ny, nx = zmap.shape
+    print(f"wrote {args.output}: NL-surface {ny} x {nx} at {zmap.spacing_mm:g} mm", file=sys.stderr)
     return 0

@@ -1,0 +1,409 @@
+"""The XY-parallel planner (paper, pseudocode after Figure 9): raster frame, step rule, passes, plan().
+
+Passes run along the feed direction u of a :class:`RasterFrame` at pick coordinates v. On each
+pass the planner starts at the edge of the part and repeats the paper's rule at every NL-point:
+
+* fit a circle through the NL-surface in the feed-forward direction (radius R_f);
+  lambda = min(lambda_max, 2 * sqrt(2 * tol * R_f)); flat: R_f = inf, lambda = lambda_max;
+* inclinations alpha_f (feed) and alpha_p (pick); u += lambda * cos(alpha_f);
+  dv = min(dv, w * cos(alpha_p)) (capped by ``PlanParams.pick_schedule_mm``);
+
+until the opposite edge; the next pass is at v + dv. Every NL-point's height is
+``NLSurface.height_at``. Beyond the paper, every NL-line is checked against the NL-surface
+(:func:`line_deviation`); where it gouges or floats by more than tol the step is shortened
+(the sagitta grows with the square of the step, so by sqrt(tol / deviation)), down to a
+quarter of the grid spacing; a line that still gouges at that length crosses a jump of the
+C-space (a post entering the cone's rim or the block) and is not printed: the run breaks there
+and a travel lifts over it. Runs also break where the part ends (NaN) and resume after a travel.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numba
+import numpy as np
+
+from . import nlfield
+from .cspace import NLSurface, nl_surface
+from .errors import ParameterError, SurfaceError, UnprintableError
+from .extrusion import extruder_positions, filament_per_mm
+from .nozzle import Nozzle
+from .toolpath import ExtrusionParams, Pass, PlanParams, Toolpath
+from .travel import approach, lift_off, travel_between
+from .zmap import ZMap
+
+# Shortest step (grid spacings) the line check shortens to before it calls a line a jump.
+MIN_STEP_CELLS = 0.25
+# Segment ends (part edges along a pass) are located by this many bisections of a sample gap.
+EDGE_BISECTIONS = 48
+# Step shortening: new = old * max(SHRINK_FLOOR, SHRINK_MARGIN * sqrt(tol / deviation)).
+SHRINK_MARGIN = 0.98
+SHRINK_FLOOR = 0.25
+
+
+@dataclass(frozen=True)
+class RasterFrame:
+    """Feed/pick coordinates: u along the feed (``angle_deg`` from +x), v along the pick (+90 deg).
+
+    ``origin_mm`` is the XY point at (u, v) = (0, 0).
+    """
+
+    angle_deg: float = 0.0
+    origin_mm: tuple[float, float] = (0.0, 0.0)
+
+    @property
+    def _cs(self):
+        a = math.radians(self.angle_deg)
+        return math.cos(a), math.sin(a)
+
+    def to_frame(self, x_mm, y_mm):
+        """XY (mm) to (u, v) (mm)."""
+        c, s = self._cs
+        dx = np.asarray(x_mm, float) - self.origin_mm[0]
+        dy = np.asarray(y_mm, float) - self.origin_mm[1]
+        return dx * c + dy * s, -dx * s + dy * c
+
+    def to_xy(self, u_mm, v_mm):
+        """(u, v) (mm) to XY (mm)."""
+        c, s = self._cs
+        u, v = np.asarray(u_mm, float), np.asarray(v_mm, float)
+        return self.origin_mm[0] + u * c - v * s, self.origin_mm[1] + u * s + v * c
+
+    def field(self, nls: NLSurface) -> tuple:
+        return nlfield.field(nls, self.origin_mm, self.angle_deg)
+
+
+def _material_nodes(zmap: ZMap):
+    """XY (mm) of the nodes of full material cells (all four corners finite): the printable domain."""
+    m = zmap.mask
+    full = m[:-1, :-1] & m[1:, :-1] & m[:-1, 1:] & m[1:, 1:]
+    if not full.any():
+        raise SurfaceError("the Z-map has no grid cell with material at all four corners: nothing to print")
+    nodes = np.zeros_like(m)
+    nodes[:-1, :-1] |= full
+    nodes[1:, :-1] |= full
+    nodes[:-1, 1:] |= full
+    nodes[1:, 1:] |= full
+    i, j = np.nonzero(nodes)
+    return zmap.origin_mm[0] + j * zmap.spacing_mm, zmap.origin_mm[1] + i * zmap.spacing_mm
+
+
+def raster_frame(zmap: ZMap, angle_deg: float = 0.0) -> tuple[RasterFrame, float, float]:
+    """The frame whose first pass (v = 0) and pass starts (u = 0) touch the part's edges.
+
+    Returns ``(frame, u_max_mm, v_max_mm)``: the part spans [0, u_max] x [0, v_max] in the frame.
+    """
+    x, y = _material_nodes(zmap)
+    u, v = RasterFrame(angle_deg).to_frame(x, y)
+    u0, v0 = float(u.min()), float(v.min())
+    ox, oy = RasterFrame(angle_deg).to_xy(u0, v0)
+    return RasterFrame(angle_deg, (float(ox), float(oy))), float(u.max() - u0), float(v.max() - v0)
+
+
+class StepRule(NamedTuple):
+    """The paper's rule at one NL-point: step length, feed-forward radius, inclinations."""
+
+    lambda_mm: float
+    radius_mm: float
+    alpha_f_deg: float
+    alpha_p_deg: float
+
+
+@numba.njit(cache=True)
+def _circle_radius(d, z0, z1, z2):
+    """Radius of the circle through (0, z0), (d, z1), (2d, z2); inf when they are collinear."""
+    az = z1 - z0
+    bz = z2 - z0
+    cross = d * bz - az * 2.0 * d
+    if cross == 0.0 or not cross == cross:
+        return np.inf
+    a = math.hypot(d, az)
+    b = math.hypot(d, z2 - z1)
+    c = math.hypot(2.0 * d, bz)
+    return a * b * c / (2.0 * abs(cross))
+
+
+@numba.njit(cache=True)
+def _rule(fld, u, v, dirn, remaining, lam_max, tol, width):
+    """(lambda, R_f, alpha_f, alpha_p) at (u, v); radians; probes stay within ``remaining`` of the feed."""
+    h = fld[6][2]
+    d = max(min(0.5 * lam_max, 0.5 * remaining), 0.5 * h)
+    x, y = nlfield.frame_xy(fld, u, v)
+    z0 = nlfield.height(fld, x, y)
+    x1, y1 = nlfield.frame_xy(fld, u + dirn * d, v)
+    x2, y2 = nlfield.frame_xy(fld, u + 2.0 * dirn * d, v)
+    r = _circle_radius(d, z0, nlfield.height(fld, x1, y1), nlfield.height(fld, x2, y2))
+    lam = lam_max if r == np.inf else min(lam_max, 2.0 * math.sqrt(2.0 * tol * r))
+    xf, yf = nlfield.frame_xy(fld, u + dirn * lam, v)
+    zf = nlfield.height(fld, xf, yf)
+    af = math.atan2(zf - z0, lam) if zf == zf and z0 == z0 else 0.0
+    # Pick inclination: central difference over +-w/2 where both probes are on the part, else one-sided.
+    xp, yp = nlfield.frame_xy(fld, u, v + 0.5 * width)
+    xm, ym = nlfield.frame_xy(fld, u, v - 0.5 * width)
+    inp = nlfield.in_material(fld, xp, yp)
+    inm = nlfield.in_material(fld, xm, ym)
+    slope = 0.0
+    if inp and inm:
+        slope = (nlfield.height(fld, xp, yp) - nlfield.height(fld, xm, ym)) / width
+    elif inp:
+        slope = (nlfield.height(fld, xp, yp) - z0) / (0.5 * width)
+    elif inm:
+        slope = (z0 - nlfield.height(fld, xm, ym)) / (0.5 * width)
+    ap = math.atan(abs(slope)) if slope == slope else 0.0
+    return lam, r, af, ap
+
+
+def step_rule(nls: NLSurface, frame: RasterFrame, u_mm, v_mm, params: PlanParams, *,
+              direction: int = 1, remaining_mm: float = math.inf) -> StepRule:
+    """The paper's rule at frame point (u, v): lambda = min(lambda_max, 2 sqrt(2 tol R_f)), alpha_f, alpha_p.
+
+    The circle is fitted through the NL-surface at u, u + d, u + 2d along the feed
+    (d = lambda_max / 2, at most half of ``remaining_mm``, at least h / 2); alpha_f is the
+    inclination of the chord to u + lambda, alpha_p the pick slope over +-w/2 (degrees).
+    ``direction`` -1 fits backwards (zigzag's return passes).
+    """
+    if direction not in (1, -1):
+        raise ParameterError(f"direction must be 1 or -1, got {direction!r}")
+    lam, r, af, ap = _rule(frame.field(nls), float(u_mm), float(v_mm), float(direction), float(remaining_mm),
+                           params.lambda_max_mm, params.tol_mm, params.width_mm)
+    return StepRule(float(lam), float(r), math.degrees(af), math.degrees(ap))
+
+
+def line_deviation(nls: NLSurface, p0_mm, p1_mm, *, stop_mm: float = 0.0) -> tuple[float, float]:
+    """(gouge_mm, float_mm): how far the straight NL-line p0 -> p1 dips below / floats above the NL-surface.
+
+    Sampled at most h/2 apart; between samples the C-space's Lipschitz bound (cot of the
+    half-angle) decides where to bisect further, down to h/64, wherever the gap could exceed
+    ``stop_mm`` (0: everywhere it could beat the maximum found so far, the most accurate).
+    Both values are >= 0 (mm).
+    """
+    (x0, y0, z0), (x1, y1, z1) = (tuple(float(c) for c in p) for p in (p0_mm, p1_mm))
+    g, f = nlfield.line_dev(nlfield.field(nls), x0, y0, z0, x1, y1, z1, nlfield.lipschitz(nls), float(stop_mm))
+    return float(g), float(f)
+
+
+@numba.njit(cache=True)
+def _segments(fld, v, u_lo, u_hi):
+    """(k, 2) array of [u_start, u_end] where the line at pick v runs over material, in increasing u."""
+    h = fld[6][2]
+    n = max(1, int(math.ceil((u_hi - u_lo) / (nlfield.SAMPLE_CELLS * h))))
+    out = np.empty((n + 2, 2))
+    k = 0
+    prev = False
+    start = u_lo
+    u_prev = u_lo
+    for i in range(n + 1):
+        u = u_lo + (u_hi - u_lo) * i / n
+        x, y = nlfield.frame_xy(fld, u, v)
+        inside = nlfield.in_material(fld, x, y)
+        if inside != prev and i > 0:
+            lo, hi = u_prev, u  # lo has state prev, hi has state inside
+            for _ in range(EDGE_BISECTIONS):
+                mid = 0.5 * (lo + hi)
+                xm, ym = nlfield.frame_xy(fld, mid, v)
+                if nlfield.in_material(fld, xm, ym) == prev:
+                    lo = mid
+                else:
+                    hi = mid
+            if inside:
+                start = hi
+            else:
+                out[k, 0] = start
+                out[k, 1] = lo
+                k += 1
+        elif inside and i == 0:
+            start = u
+        prev = inside
+        u_prev = u
+    if prev:
+        out[k, 0] = start
+        out[k, 1] = u_hi
+        k += 1
+    return out[:k]
+
+
+def pass_segments(nls: NLSurface, frame: RasterFrame, v_mm: float) -> list[tuple[float, float]]:
+    """Where the pass at pick coordinate ``v_mm`` crosses material: [(u_start, u_end), ...] in mm, increasing u.
+
+    Material is where the design surface's bilinear interpolation exists (all four nodes of the
+    cell finite); ends are located to 2^-48 of a sample gap. Zero-length touches are dropped.
+    """
+    x0, x1, y0, y1 = nls.zmap.extent_mm
+    u, _ = frame.to_frame(np.array([x0, x1, x0, x1]), np.array([y0, y0, y1, y1]))
+    segs = _segments(frame.field(nls), float(v_mm), float(u.min()), float(u.max()))
+    return [(float(a), float(b)) for a, b in segs if b - a > 1e-9]
+
+
+@numba.njit(cache=True)
+def _march(fld, u_start, length, v, dirn, lam_max, tol, width, lip, step_min, out_s, out_z, out_brk):
+    """Walk one segment with the step rule and the line check; returns counts and extremes.
+
+    Fills ``out_s`` (distance along the feed from the start), ``out_z`` (NL height) and ``out_brk``
+    (True: the line from this point to the next is a jump, not printed). Returns
+    (n_points, min cos(alpha_p), n_splits, n_breaks, max gouge, max float) of the printed lines.
+    """
+    s = 0.0
+    x, y = nlfield.frame_xy(fld, u_start, v)
+    z = nlfield.height(fld, x, y)
+    out_s[0] = 0.0
+    out_z[0] = z
+    out_brk[0] = False
+    n = 1
+    cmin = 1.0
+    splits = 0
+    breaks = 0
+    gmax = 0.0
+    fmax = 0.0
+    while length - s > 1e-9:
+        lam, _, af, ap = _rule(fld, u_start + dirn * s, v, dirn, length - s, lam_max, tol, width)
+        cmin = min(cmin, math.cos(ap))
+        ds = max(lam * math.cos(af), step_min)
+        if length - (s + ds) < step_min:
+            ds = length - s
+        broken = False
+        while True:
+            s1 = s + ds
+            x1, y1 = nlfield.frame_xy(fld, u_start + dirn * s1, v)
+            z1 = nlfield.height(fld, x1, y1)
+            g, f = nlfield.line_dev(fld, x, y, z, x1, y1, z1, lip, tol)
+            dev = max(g, f)
+            if dev <= tol:
+                break
+            if ds <= step_min * (1.0 + 1e-9):
+                broken = g > tol
+                break
+            splits += 1
+            ds = max(step_min, ds * max(SHRINK_FLOOR, SHRINK_MARGIN * math.sqrt(tol / dev)))
+        out_brk[n - 1] = broken
+        if broken:
+            breaks += 1
+        else:
+            gmax = max(gmax, g)
+            fmax = max(fmax, f)
+        out_s[n] = s1
+        out_z[n] = z1
+        out_brk[n] = False
+        n += 1
+        s, x, y, z = s1, x1, y1, z1
+    return n, cmin, splits, breaks, gmax, fmax
+
+
+def _runs(points: np.ndarray, brk: np.ndarray) -> list[np.ndarray]:
+    """Split a segment's NL-points at the jump lines; runs of a single point print nothing and are dropped."""
+    cuts = np.nonzero(brk[:-1])[0] + 1
+    return [r for r in np.split(points, cuts) if r.shape[0] >= 2]
+
+
+def _resolve(surface, nozzle):
+    if isinstance(surface, NLSurface):
+        if nozzle is not None and nozzle != surface.nozzle:
+            raise ParameterError("plan() got an NLSurface and a different nozzle; pass the NLSurface alone")
+        return surface
+    if not isinstance(surface, ZMap):
+        raise ParameterError(f"plan() needs a ZMap or an NLSurface, got {type(surface).__name__}")
+    return nl_surface(surface, nozzle if nozzle is not None else Nozzle())
+
+
+def plan(surface, nozzle: Nozzle | None = None, params: PlanParams | None = None, *,
+         extrusion: ExtrusionParams | None = None, progress: bool = False) -> Toolpath:
+    """Plan collision-free XY-parallel toolpaths on the NL-surface of ``surface``.
+
+    Parameters
+    ----------
+    surface : ZMap or NLSurface
+        The design surface (its NL-surface is computed for ``nozzle``), or an NL-surface already made.
+    nozzle : Nozzle, optional
+        Default ``Nozzle()``; with an NLSurface it must be None or the surface's own.
+    params : PlanParams, optional
+    extrusion : ExtrusionParams, optional
+        E per mm of NL-line (paper eq. 2 by default).
+    progress : bool
+        Show a tqdm bar on stderr (only when stderr is a terminal).
+
+    Returns
+    -------
+    Toolpath
+
+    Raises
+    ------
+    UnprintableError
+        The nozzle cannot reach the surface within ``params.tol_mm`` and ``allow_unprintable`` is False;
+        carries the :class:`~nozzlepath.printability.PrintabilityReport`.
+    """
+    from .printability import check_printability
+
+    params = params or PlanParams()
+    extrusion = extrusion or ExtrusionParams()
+    nls = _resolve(surface, nozzle)
+    report = check_printability(nls, params.tol_mm, suggest_nozzle=False)
+    if not report.printable and not params.allow_unprintable:
+        raise UnprintableError(report.summary(), report)
+    zm = nls.zmap
+    frame, u_max, v_max = raster_frame(zm, params.angle_deg)
+    fld = frame.field(nls)
+    lip = nlfield.lipschitz(nls)
+    h = zm.spacing_mm
+    step_min = MIN_STEP_CELLS * h
+    rate = filament_per_mm(nls.nozzle, params.width_mm, extrusion)
+
+    runs, run_v, run_line = [], [], []
+    splits = breaks = 0
+    gmax = fmax = 0.0
+    min_dv = math.inf
+    v, line = 0.0, 0
+    from tqdm import tqdm
+
+    bar = tqdm(total=round(v_max, 3), unit="mm", desc="plan", file=sys.stderr,
+               disable=not (progress and sys.stderr.isatty()))
+    while True:
+        segs = pass_segments(nls, frame, v)
+        backwards = params.pattern == "zigzag" and line % 2 == 1
+        cmin = 1.0
+        for a, b in (reversed(segs) if backwards else segs):
+            length = b - a
+            cap = int(math.ceil(length / step_min)) + 3
+            out_s, out_z, out_brk = np.empty(cap), np.empty(cap), np.zeros(cap, np.bool_)
+            start, dirn = (b, -1.0) if backwards else (a, 1.0)
+            n, c, ns, nb, g, f = _march(fld, start, length, v, dirn, params.lambda_max_mm, params.tol_mm,
+                                        params.width_mm, lip, step_min, out_s, out_z, out_brk)
+            cmin = min(cmin, c)
+            splits, breaks, gmax, fmax = splits + ns, breaks + nb, max(gmax, g), max(fmax, f)
+            x, y = frame.to_xy(start + dirn * out_s[:n], np.full(n, v))
+            pts = np.column_stack((x, y, out_z[:n]))
+            for r in _runs(pts, out_brk[:n]):
+                runs.append(r)
+                run_v.append(v)
+                run_line.append(line)
+        line += 1
+        if v >= v_max - 1e-9:
+            break
+        dv = min(params.width_mm * cmin, params.pick_cap_mm(v))
+        v_next = v + dv if v + dv < v_max - 1e-6 else v_max
+        min_dv = min(min_dv, v_next - v)
+        bar.update(round(v_next, 3) - round(v, 3))
+        v = v_next
+    bar.close()
+    if not runs:
+        raise SurfaceError("no pass crosses the part: nothing to print")
+
+    passes, e = [], 0.0
+    for r, pv, pl in zip(runs, run_v, run_line, strict=True):
+        ev = extruder_positions(r, rate, e)
+        passes.append(Pass(r, ev, float(pv), int(pl)))
+        e = float(ev[-1])
+    safe_z = float(np.nanmax(nls.z_nl)) + params.clearance_mm
+    travels = [approach(passes[0].points[0], safe_z)]
+    for p, q in zip(passes[:-1], passes[1:], strict=True):
+        travels.append(travel_between(fld, lip, p.points[-1], q.points[0], params.clearance_mm))
+    travels.append(lift_off(passes[-1].points[-1], safe_z))
+    return Toolpath(
+        passes=tuple(passes), travels=tuple(travels), params=params, extrusion=extrusion,
+        origin_mm=zm.origin_mm, safe_z_mm=safe_z, max_gouge_mm=float(gmax), max_float_mm=float(fmax),
+        printable=bool(report.printable), unreachable_fraction=float(report.unreachable_fraction),
+        n_lines=line, n_splits=int(splits), n_breaks=int(breaks),
+        min_pick_spacing_mm=float(min_dv) if math.isfinite(min_dv) else 0.0,
+    )

@@ -54,70 +54,101 @@ def _interval_gap(lo, hi):
 
 
 @numba.njit(cache=True, inline="always")
-def _t_lower(dx0, dx1, dy0, dy1, kp):
-    """Lowest envelope height T (mm) over offsets [dx0, dx1] x [dy0, dy1] (cells); exact for a single offset."""
+def _t_radial(dx0, dx1, dy0, dy1, kp):
+    """Lowest height (mm) of the round part (tip face, cone, shoulder) over offsets [dx0, dx1] x [dy0, dy1] (cells).
+
+    Exact for a single offset; +inf beyond the reach radius.
+    """
     gx = _interval_gap(dx0, dx1)
     gy = _interval_gap(dy0, dy1)
     d2 = gx * gx + gy * gy
-    t = np.inf
-    if d2 <= kp[1] + FOOTPRINT_EPS:
-        r = math.sqrt(d2)
-        if r <= kp[0]:
-            t = 0.0
-        else:
-            t = min((r - kp[0]) * kp[2], kp[3])
-    if kp[4] != 0.0:
-        eps = FOOTPRINT_EPS
-        if dx1 >= kp[5] - eps and dx0 <= kp[6] + eps and dy1 >= kp[7] - eps and dy0 <= kp[8] + eps:
-            t = min(t, kp[9])
+    if d2 > kp[1] + FOOTPRINT_EPS:
+        return np.inf
+    r = math.sqrt(d2)
+    if r <= kp[0]:
+        return 0.0
+    return min((r - kp[0]) * kp[2], kp[3])
+
+
+@numba.njit(cache=True, inline="always")
+def _in_block(dx0, dx1, dy0, dy1, kp):
+    """Whether the heater block's footprint meets offsets [dx0, dx1] x [dy0, dy1] (cells)."""
+    eps = FOOTPRINT_EPS
+    return kp[4] != 0.0 and dx1 >= kp[5] - eps and dx0 <= kp[6] + eps and dy1 >= kp[7] - eps and dy0 <= kp[8] + eps
+
+
+@numba.njit(cache=True, inline="always")
+def _t_lower(dx0, dx1, dy0, dy1, kp):
+    """Lowest envelope height T (mm) over offsets [dx0, dx1] x [dy0, dy1] (cells); exact for a single offset."""
+    t = _t_radial(dx0, dx1, dy0, dy1, kp)
+    if _in_block(dx0, dx1, dy0, dy1, kp):
+        t = min(t, kp[9])
     return t
 
 
 @numba.njit(cache=True)
-def _search(pyr, offs, shapes, qi, qj, best, kp):
-    """max(best, max over samples p of S(p) - T(p - q)) for q = (qi, qj) in grid units."""
+def _search(pyr, offs, shapes, qi, qj, best, kp, stack, bounds):
+    """max(best, max over samples p of S(p) - T(p - q)) for q = (qi, qj) in grid units.
+
+    Depth-first over the pyramids; children are bounded before they are pushed, and a popped node
+    is dropped if ``best`` has since risen above its bound. A block wholly to one side of q is
+    also bounded through the tilted pyramids: T >= min(cot * (|dx| - r_tip), cone_h), so
+    S(p) - T <= max(max(S -/+ cot*x) +/- cot*(x_q +/- r_tip), max S - cone_h); this sees a
+    surface's slope inside the block and prunes uphill neighbours early. ``stack`` (3, _STACK)
+    int64 and ``bounds`` (_STACK,) float64 are scratch space, allocated once per thread of work.
+    """
     ny = shapes[0, 0]
     nx = shapes[0, 1]
-    top = shapes.shape[0] - 1
-    st_l = np.empty(_STACK, np.int64)
-    st_i = np.empty(_STACK, np.int64)
-    st_j = np.empty(_STACK, np.int64)
+    rt, s, hc = kp[0], kp[2], kp[3]
     sp = 1
-    st_l[0] = top
-    st_i[0] = 0
-    st_j[0] = 0
+    stack[0, 0] = shapes.shape[0] - 1
+    stack[1, 0] = 0
+    stack[2, 0] = 0
+    bounds[0] = np.inf
     while sp > 0:
         sp -= 1
-        lev = st_l[sp]
-        bi = st_i[sp]
-        bj = st_j[sp]
-        v = pyr[offs[lev] + bi * shapes[lev, 1] + bj]
-        if v == -np.inf or v <= best:
+        if bounds[sp] <= best:
             continue
-        size = 1 << lev
-        i0 = bi * size
-        j0 = bj * size
-        i1 = min(i0 + size, ny) - 1
-        j1 = min(j0 + size, nx) - 1
-        t = _t_lower(j0 - qj, j1 - qj, i0 - qi, i1 - qi, kp)
-        if v - t <= best:
-            continue
-        if lev == 0:
-            best = v - t
-            continue
-        cl = lev - 1
-        for di in range(2):
-            ci = 2 * bi + 1 - di
-            if ci >= shapes[cl, 0]:
-                continue
-            for dj in range(2):
-                cj = 2 * bj + 1 - dj
-                if cj >= shapes[cl, 1]:
+        cl = stack[0, sp] - 1
+        bi = stack[1, sp]
+        bj = stack[2, sp]
+        size = 1 << cl
+        nci = shapes[cl, 0]
+        ncj = shapes[cl, 1]
+        for ci in range(2 * bi, min(2 * bi + 2, nci)):
+            i0 = ci * size
+            i1 = min(i0 + size, ny) - 1
+            for cj in range(2 * bj, min(2 * bj + 2, ncj)):
+                k = offs[cl] + ci * ncj + cj
+                v = pyr[0, k]
+                if v <= best:
                     continue
-                st_l[sp] = cl
-                st_i[sp] = ci
-                st_j[sp] = cj
-                sp += 1
+                j0 = cj * size
+                j1 = min(j0 + size, nx) - 1
+                dx0, dx1, dy0, dy1 = j0 - qj, j1 - qj, i0 - qi, i1 - qi
+                bound = v - _t_radial(dx0, dx1, dy0, dy1, kp)
+                if cl > 0 and bound > best:
+                    flat = v - hc
+                    if dx0 > rt:
+                        bound = min(bound, max(pyr[1, k] + s * (qj + rt), flat))
+                    elif dx1 < -rt:
+                        bound = min(bound, max(pyr[2, k] + s * (rt - qj), flat))
+                    if dy0 > rt:
+                        bound = min(bound, max(pyr[3, k] + s * (qi + rt), flat))
+                    elif dy1 < -rt:
+                        bound = min(bound, max(pyr[4, k] + s * (rt - qi), flat))
+                if _in_block(dx0, dx1, dy0, dy1, kp):
+                    bound = max(bound, v - kp[9])
+                if bound <= best:
+                    continue
+                if cl == 0:
+                    best = bound  # a single sample: the bound is its exact contribution
+                else:
+                    stack[0, sp] = cl
+                    stack[1, sp] = ci
+                    stack[2, sp] = cj
+                    bounds[sp] = bound
+                    sp += 1
     return best
 
 
@@ -126,11 +157,12 @@ def _search_grid(pyr, offs, shapes, kp):
     ny = shapes[0, 0]
     nx = shapes[0, 1]
     out = np.empty((ny, nx), np.float64)
+    t0 = _t_lower(0.0, 0.0, 0.0, 0.0, kp)
     for i in numba.prange(ny):
+        stack = np.empty((3, _STACK), np.int64)
+        bounds = np.empty(_STACK, np.float64)
         for j in range(nx):
-            s = pyr[i * nx + j]
-            t0 = _t_lower(0.0, 0.0, 0.0, 0.0, kp)
-            out[i, j] = _search(pyr, offs, shapes, float(i), float(j), s - t0, kp)
+            out[i, j] = _search(pyr, offs, shapes, float(i), float(j), pyr[0, i * nx + j] - t0, kp, stack, bounds)
     return out
 
 
@@ -138,33 +170,76 @@ def _search_grid(pyr, offs, shapes, kp):
 def _search_points(pyr, offs, shapes, qi, qj, kp):
     ny = shapes[0, 0]
     nx = shapes[0, 1]
-    out = np.empty(qi.shape[0], np.float64)
-    for k in numba.prange(qi.shape[0]):
-        # Seed with the nearest node's exact contribution: a good bound makes the search short.
-        ni = min(max(int(round(qi[k])), 0), ny - 1)
-        nj = min(max(int(round(qj[k])), 0), nx - 1)
-        di = ni - qi[k]
-        dj = nj - qj[k]
-        seed = pyr[ni * nx + nj] - _t_lower(dj, dj, di, di, kp)
-        if not seed == seed:
-            seed = -np.inf
-        out[k] = _search(pyr, offs, shapes, qi[k], qj[k], seed, kp)
+    n = qi.shape[0]
+    out = np.empty(n, np.float64)
+    chunk = 256
+    for c in numba.prange((n + chunk - 1) // chunk):
+        stack = np.empty((3, _STACK), np.int64)
+        bounds = np.empty(_STACK, np.float64)
+        for k in range(c * chunk, min(n, (c + 1) * chunk)):
+            out[k] = _point(pyr, offs, shapes, qi[k], qj[k], kp, stack, bounds, ny, nx)
     return out
 
 
-def _pyramid(z: np.ndarray):
-    """Flat max-pyramid of z (NaN -> -inf): level k holds maxima of 2^k x 2^k blocks."""
-    level = np.where(np.isfinite(z), z, -np.inf)
-    levels = [level]
-    while level.shape != (1, 1):
-        ny, nx = level.shape
-        padded = np.full((ny + ny % 2, nx + nx % 2), -np.inf)
-        padded[:ny, :nx] = level
-        level = padded.reshape(padded.shape[0] // 2, 2, padded.shape[1] // 2, 2).max(axis=(1, 3))
-        levels.append(level)
-    shapes = np.array([lv.shape for lv in levels], dtype=np.int64)
-    offs = np.concatenate(([0], np.cumsum([lv.size for lv in levels])[:-1])).astype(np.int64)
-    return np.concatenate([lv.ravel() for lv in levels]), offs, shapes
+@numba.njit(cache=True, inline="always")
+def _point(pyr, offs, shapes, qi, qj, kp, stack, bounds, ny, nx):
+    """Exact C-space at one point, seeded with the nearest node's contribution (a good first bound)."""
+    ni = min(max(int(round(qi)), 0), ny - 1)
+    nj = min(max(int(round(qj)), 0), nx - 1)
+    di = ni - qi
+    dj = nj - qj
+    seed = pyr[0, ni * nx + nj] - _t_lower(dj, dj, di, di, kp)
+    if not seed == seed:  # -inf - inf
+        seed = -np.inf
+    return _search(pyr, offs, shapes, qi, qj, seed, kp, stack, bounds)
+
+
+@numba.njit(cache=True, parallel=True)
+def _fill_pyramids(z, s, pyr, offs, shapes):
+    """Fill the pyramids. The tilted ones (rows 1-4) bound blocks only, so their level 0 is left unset."""
+    ny, nx = z.shape
+    for i in numba.prange(ny):
+        for j in range(nx):
+            v = z[i, j]
+            pyr[0, i * nx + j] = v if v == v else -np.inf
+    for lev in range(1, shapes.shape[0]):
+        pny, pnx = shapes[lev - 1, 0], shapes[lev - 1, 1]
+        cny, cnx = shapes[lev, 0], shapes[lev, 1]
+        for ci in numba.prange(cny):
+            for cj in range(cnx):
+                k = offs[lev] + ci * cnx + cj
+                for m in range(5):
+                    best = -np.inf
+                    for pi in range(2 * ci, min(2 * ci + 2, pny)):
+                        for pj in range(2 * cj, min(2 * cj + 2, pnx)):
+                            v = pyr[0, pi * pnx + pj]
+                            if lev > 1 or m == 0:
+                                v = pyr[m, offs[lev - 1] + pi * pnx + pj]
+                            elif m == 1:
+                                v -= s * pj
+                            elif m == 2:
+                                v += s * pj
+                            elif m == 3:
+                                v -= s * pi
+                            else:
+                                v += s * pi
+                            best = max(best, v)
+                    pyr[m, k] = best
+
+
+def _pyramid(z: np.ndarray, nozzle: Nozzle, h: float):
+    """Flat max-pyramids (NaN -> -inf): level k holds maxima over 2^k x 2^k blocks of
+    S, S - cot*x, S + cot*x, S - cot*y, S + cot*y (x, y in cells times h), stacked as rows."""
+    shapes = [z.shape]
+    while shapes[-1] != (1, 1):
+        ny, nx = shapes[-1]
+        shapes.append(((ny + 1) // 2, (nx + 1) // 2))
+    sizes = [a * b for a, b in shapes]
+    offs = np.concatenate(([0], np.cumsum(sizes)[:-1])).astype(np.int64)
+    shapes = np.array(shapes, dtype=np.int64)
+    pyr = np.empty((5, sum(sizes)), np.float64)
+    _fill_pyramids(z, nozzle.cone_slope * h, pyr, offs, shapes)
+    return pyr, offs, shapes
 
 
 def _as_nan(values: np.ndarray) -> np.ndarray:
@@ -228,7 +303,7 @@ def bilinear(grid: np.ndarray, zmap: ZMap, x_mm, y_mm) -> np.ndarray:
 
 def nl_surface(zmap: ZMap, nozzle: Nozzle) -> NLSurface:
     """Compute the grid ITO of ``zmap`` for ``nozzle`` and wrap it for evaluation anywhere."""
-    pyr = _pyramid(zmap.z)
+    pyr = _pyramid(zmap.z, nozzle, zmap.spacing_mm)
     kp = _kernel_params(nozzle, zmap.spacing_mm)
     z_nl = _as_nan(_search_grid(*pyr, kp))
     z_nl.flags.writeable = False

@@ -30,7 +30,7 @@ def brute_cspace_points(z, h, nozzle, qi, qj):
     ii, jj = np.nonzero(np.isfinite(z))
     s = z[ii, jj]
     out = np.empty(len(qi))
-    for k, (a, b) in enumerate(zip(qi, qj)):
+    for k, (a, b) in enumerate(zip(qi, qj, strict=True)):
         v = s - envelope_cells(nozzle, jj - b, ii - a, h)
         m = v.max() if v.size else -np.inf
         out[k] = m if np.isfinite(m) else np.nan

@@ -1,9 +1,154 @@
-"""`nozzlepath plan` (being written)."""
+"""`nozzlepath plan`: design surface -> collision-free non-planar XY-parallel toolpath -> G-code."""
+
+from __future__ import annotations
+
+import os
+
+from ..errors import ParameterError
+from ..fileio import write_json_atomic
+from ..toolpath import EXTRUSION_MODELS, PATTERNS, ExtrusionParams, MachineParams, PlanParams
+from .common import EXIT_OK, add_nozzle_args, add_surface_args, nozzle_from_args, surface_from_args
+from .paths import require_suffix
+
+_P, _M = PlanParams(), MachineParams()
 
 
 def add_parser(sub):
-    return sub.add_parser("plan", help="(not yet available)")
+    p = sub.add_parser(
+        "plan",
+        help="plan non-planar XY-parallel toolpaths on the NL-surface and write G-code",
+        description="Plan collision-free XY-parallel toolpaths (the paper's adaptive step and pick rule) "
+                    "on the nozzle's C-space and write G-code (G0/G1). Exit 0 done, 2 bad input, "
+                    "3 unprintable surface (unless --allow-unprintable). No file is written on failure.",
+    )
+    add_surface_args(p)
+    add_nozzle_args(p)
+    p.add_argument("-o", "--output", required=True, metavar="GCODE", help="G-code file to write (.gcode)")
+    g = p.add_argument_group("planner (mm, degrees)")
+    g.add_argument("--width", type=float, default=_P.width_mm, metavar="MM",
+                   help=f"path width w, the largest pick spacing (default {_P.width_mm})")
+    g.add_argument("--lambda-max", type=float, default=_P.lambda_max_mm, metavar="MM",
+                   help=f"largest step length between NL-points (default {_P.lambda_max_mm})")
+    g.add_argument("--tol", type=float, default=_P.tol_mm, metavar="MM",
+                   help=f"tolerance: chord sagitta, line check and reach (default {_P.tol_mm})")
+    g.add_argument("--angle", type=float, default=_P.angle_deg, metavar="DEG",
+                   help="feed direction, degrees counter-clockwise from +x (default 0)")
+    g.add_argument("--pattern", choices=PATTERNS, default=_P.pattern,
+                   help="oneway: every pass along +feed (the paper's, default); zigzag: alternate")
+    g.add_argument("--pick-schedule", metavar="V:S[,V:S...]",
+                   help="from pick coordinate V (mm from the first pass) on, pick spacing at most S mm")
+    g.add_argument("--allow-unprintable", action="store_true",
+                   help="plan on the NL-surface even where the nozzle cannot reach the design (still collision-free)")
+    g.add_argument("--clearance", type=float, default=_P.clearance_mm, metavar="MM",
+                   help=f"travel height above everything the travel passes (default {_P.clearance_mm})")
+    e = p.add_argument_group("extrusion")
+    e.add_argument("--extrusion", choices=EXTRUSION_MODELS, default="paper",
+                   help="paper: dE = dl * d_n^2 / d_f^2 (eq. 2, default); bead: dE = w * h_bead * dl / (pi d_f^2 / 4)")
+    e.add_argument("--bead-height", type=float, metavar="MM", help="bead height of --extrusion bead (default 0.2)")
+    e.add_argument("--flow", type=float, default=1.0, help="flow multiplier on every dE (default 1)")
+    e.add_argument("--relative-e", action="store_true", help="relative E (M83) instead of absolute (M82)")
+    e.add_argument("--retract", type=float, default=_M.retract_mm, metavar="MM",
+                   help="filament retracted before each travel and restored after it (default 0)")
+    m = p.add_argument_group("machine")
+    m.add_argument("--feed", type=float, default=_M.feed_mm_min, metavar="MM_MIN",
+                   help=f"print feed rate of G1 moves (default {_M.feed_mm_min:g})")
+    m.add_argument("--travel-feed", type=float, default=_M.travel_feed_mm_min, metavar="MM_MIN",
+                   help=f"travel feed rate of G0 moves (default {_M.travel_feed_mm_min:g})")
+    m.add_argument("--header", metavar="FILE", help="machine-specific start G-code placed before the generic header")
+    m.add_argument("--footer", metavar="FILE", help="machine-specific end G-code placed after the generic footer")
+    m.add_argument("--offset", metavar="X,Y", help="G-code X,Y of grid node (0, 0) in mm (default 0,0)")
+    m.add_argument("--z-offset", type=float, default=_M.z_offset_mm, metavar="MM", help="added to every Z (default 0)")
+    o = p.add_argument_group("reports")
+    o.add_argument("--json", metavar="REPORT", help="write the plan report as JSON (keys in the README)")
+    o.add_argument("--plot", metavar="PNG", help="plot NL-points and NL-lines over the surface, and E per NL-point")
+    o.add_argument("--quiet", action="store_true", help="no progress bar")
+    return p
 
 
-def run(args):
-    raise SystemExit("nozzlepath plan: not yet available")
+def _pair(text, flag):
+    parts = str(text).replace(" ", "").split(",")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        return float(parts[0]), float(parts[1])
+    except ValueError:
+        raise ParameterError(f"{flag} must be two numbers written X,Y in mm, got {text!r}") from None
+
+
+def _schedule(text):
+    if text is None:
+        return None
+    pairs = []
+    for item in str(text).replace(" ", "").split(","):
+        try:
+            v, s = item.split(":")
+            pairs.append((float(v), float(s)))
+        except ValueError:
+            raise ParameterError(f"--pick-schedule must be V:S pairs separated by commas (mm), got {text!r}") from None
+    return tuple(pairs)
+
+
+def _read_text(path, flag):
+    if path is None:
+        return None
+    try:
+        with open(path, encoding="utf-8") as fh:
+            return fh.read()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ParameterError(f"{flag}: cannot read {path}: {getattr(exc, 'strerror', None) or exc}") from None
+
+
+def params_from_args(args):
+    """(PlanParams, ExtrusionParams, MachineParams) from the flags; ParameterError before any work."""
+    plan_params = PlanParams(
+        width_mm=args.width, lambda_max_mm=args.lambda_max, tol_mm=args.tol, angle_deg=args.angle,
+        pattern=args.pattern, pick_schedule_mm=_schedule(args.pick_schedule),
+        allow_unprintable=args.allow_unprintable, clearance_mm=args.clearance,
+    )
+    extrusion = ExtrusionParams(model=args.extrusion, flow=args.flow, bead_height_mm=args.bead_height)
+    machine = MachineParams(
+        feed_mm_min=args.feed, travel_feed_mm_min=args.travel_feed, retract_mm=args.retract,
+        relative_e=args.relative_e, offset_mm=_pair(args.offset, "--offset") if args.offset else (0.0, 0.0),
+        z_offset_mm=args.z_offset, header=_read_text(args.header, "--header"),
+        footer=_read_text(args.footer, "--footer"),
+    )
+    return plan_params, extrusion, machine
+
+
+def run(args) -> int:
+    from ..gcode import gcode_text
+    from ..planner import plan
+
+    plan_params, extrusion, machine = params_from_args(args)
+    require_suffix(args.output, ".gcode", "-o/--output")
+    require_suffix(args.json, ".json", "--json")
+    require_suffix(args.plot, ".png", "--plot")
+    outputs = [os.path.abspath(p) for p in (args.output, args.json, args.plot) if p]
+    if len(set(outputs)) != len(outputs):
+        raise ParameterError(f"output files must differ, got {outputs}")
+    zmap = surface_from_args(args)
+    nozzle = nozzle_from_args(args)
+    toolpath = plan(zmap, nozzle, plan_params, extrusion=extrusion, progress=not args.quiet)
+    text = gcode_text(toolpath, machine)
+    report = toolpath.report(machine)
+    fig = None
+    if args.plot:
+        from ..plot_plan import plot_plan
+
+        fig = plot_plan(toolpath, zmap)
+    from ..fileio import save_figure_atomic, write_text_atomic
+
+    write_text_atomic(args.output, text)
+    if args.json:
+        write_json_atomic(args.json, report)
+    if fig is not None:
+        save_figure_atomic(fig, args.plot)
+    r = report
+    print(f"planned {r['n_passes']} passes on {r['n_lines']} raster lines, {r['n_points']} NL-points; "
+          f"extrude {r['extrude_length_mm']:.1f} mm, travel {r['travel_length_mm']:.1f} mm, "
+          f"E {r['e_total']:.3f} mm; max deviation {r['max_deviation_mm']:.4f} mm; "
+          f"about {r['est_print_time_s']:.0f} s -> {args.output}")
+    if not r["printable"]:
+        print(f"warning: the nozzle cannot reach {100 * r['unreachable_fraction']:.2f} % of the part "
+              "(planned on the NL-surface anyway: collision-free, but off the design there)")
+    return EXIT_OK

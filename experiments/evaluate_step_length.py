@@ -1,0 +1,199 @@
+"""Compare step-length policies on surfaces no agent trained on: NL-points against deviation.
+
+    python experiments/evaluate_step_length.py --seeds 100000:100020 --shared dome saddle wave \
+        --model ppo=experiments/results/step_length_runs/ppo/model.zip --out experiments/results
+
+Policies, each run for whole episodes (the full surface, no step limit):
+
+* ``fixed-F``: every step F * lambda_max (continuous env, exact);
+* ``rule``: the paper's rule lambda = min(lambda_max, 2 sqrt(2 tol R_f)) (continuous env, exact);
+* ``greedy``: the exact greedy line search, the longest step (up to lambda_max) whose measured
+  deviation is within tol (continuous env); ``greedy-ladder``: the same over the discrete ladder;
+* every ``--model NAME=PATH`` (an SB3 zip; its algorithm and environment are read from the
+  ``config.yaml`` beside it), run deterministically.
+
+Surfaces: random ones from ``SurfaceSpec()`` drawn with the seeds of ``--seeds`` (training draws
+from the streams of seeds 0.. and 10000.., so these are other surfaces), and the shared test
+surfaces (``../shared/surfaces``). Metrics per (surface, policy): NL-points, maximum and RMS
+deviation of the NL-lines (mm; the RMS over lines of each line's largest deviation), the share
+of lines over tol, and the episode return. Writes ``step_length_eval.csv`` (one row per surface
+and policy, plus a row per policy and surface set with the totals), ``step_length_pareto.png``
+and ``step_length_eval.cmd`` (the command line) into ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import math
+import os
+import shlex
+import sys
+
+import numpy as np
+import yaml
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)
+
+from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+from stable_baselines3 import DQN, PPO  # noqa: E402
+from tqdm import tqdm  # noqa: E402
+
+from envs.step_length import StepLengthEnv  # noqa: E402
+from nozzlepath.fileio import save_figure_atomic, write_text_atomic  # noqa: E402
+from nozzlepath.zmap import load_zmap  # noqa: E402
+
+ALGOS = {"ppo": PPO, "dqn": DQN}
+SHARED_DIR = os.path.join(ROOT, "..", "shared", "surfaces")
+FIELDS = ["set", "surface", "policy", "n_points", "n_lines", "max_dev_mm", "rms_dev_mm", "share_over_tol",
+          "return", "points_vs_greedy"]
+
+
+def parse_seeds(text: str) -> list[int]:
+    """'100:105' -> [100, ..., 104]; '1,5,9' -> [1, 5, 9]."""
+    if ":" in text:
+        a, b = (int(t) for t in text.split(":"))
+        return list(range(a, b))
+    return [int(t) for t in text.split(",")]
+
+
+def load_agent(spec: str):
+    """NAME=PATH -> (name, model, continuous) with the algorithm and env id from PATH's config.yaml."""
+    name, _, path = spec.partition("=")
+    if not path:
+        raise SystemExit(f"--model must be NAME=PATH, got {spec!r}")
+    with open(os.path.join(os.path.dirname(path), "config.yaml"), encoding="utf-8") as fh:
+        cfg = yaml.safe_load(fh)
+    model = ALGOS[cfg["algo"]].load(path, device="cpu")
+    return name, model, cfg["env_id"].endswith("Continuous-v0")
+
+
+def run_episode(env: StepLengthEnv, policy, reset_kwargs: dict) -> dict:
+    """One whole episode; the NL-line deviations and the totals."""
+    obs, info = env.reset(**reset_kwargs)
+    devs, total = [], 0.0
+    while True:
+        obs, reward, terminated, truncated, info = env.step(policy(env, obs))
+        devs.append(info["deviation_mm"])
+        total += reward
+        if terminated or truncated:
+            break
+    d = np.asarray(devs)
+    return {
+        "n_points": info["n_points"],
+        "n_lines": d.size,
+        "max_dev_mm": float(d.max()),
+        "rms_dev_mm": float(np.sqrt(np.mean(d * d))),
+        "share_over_tol": float(np.mean(d > env.params.tol_mm)),
+        "return": total,
+        "_devs": d,
+    }
+
+
+def policies(fractions, agents) -> list[tuple[str, bool, object]]:
+    """(name, continuous env?, policy(env, obs) -> action)."""
+    out = [(f"fixed-{f:g}", True, lambda env, obs, f=f: env.action_for_fraction(f)) for f in fractions]
+    out.append(("rule", True, lambda env, obs: env.rule_action()))
+    out.append(("greedy", True, lambda env, obs: env.greedy_action()))
+    out.append(("greedy-ladder", False, lambda env, obs: env.greedy_action()))
+    for name, model, continuous in agents:
+        out.append((name, continuous, lambda env, obs, m=model: m.predict(obs, deterministic=True)[0]))
+    return out
+
+
+def totals(rows: list[dict], tol: float) -> dict:
+    d = np.concatenate([r["_devs"] for r in rows])
+    return {
+        "n_points": sum(r["n_points"] for r in rows),
+        "n_lines": d.size,
+        "max_dev_mm": float(d.max()),
+        "rms_dev_mm": float(np.sqrt(np.mean(d * d))),
+        "share_over_tol": float(np.mean(d > tol)),
+        "return": sum(r["return"] for r in rows),
+    }
+
+
+def pareto_figure(summary: list[dict], tol: float) -> Figure:
+    fig = Figure(figsize=(10, 4.2))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, 2)
+    markers = {"generated": "o", "shared": "s"}
+    for ax, key, label in ((axes[0], "share_over_tol", "share of NL-lines over tol"),
+                           (axes[1], "rms_dev_mm", "RMS deviation / tol")):
+        for row in summary:
+            y = row[key] / (tol if key == "rms_dev_mm" else 1.0)
+            ax.scatter(row["points_vs_greedy"], y, marker=markers[row["set"]], s=30)
+            ax.annotate(row["policy"], (row["points_vs_greedy"], y), fontsize=7, xytext=(3, 3),
+                        textcoords="offset points")
+        ax.set(xlabel="NL-points / greedy's NL-points", ylabel=label, xscale="log")
+        ax.grid(True, alpha=0.3)
+    axes[1].set_yscale("log")
+    axes[0].set_title("circles: random surfaces, squares: shared surfaces", fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--seeds", default="100000:100020", help="random-surface seeds, A:B (range) or A,B,C")
+    p.add_argument("--shared", nargs="*", default=["dome", "saddle", "wave"], help="shared surfaces to add")
+    p.add_argument("--fractions", nargs="*", type=float, default=[0.125, 0.25, 0.5, 1.0],
+                   help="fixed step lengths to compare, fractions of lambda_max")
+    p.add_argument("--model", action="append", default=[], help="NAME=PATH of a trained SB3 model (repeatable)")
+    p.add_argument("--out", default=os.path.join(HERE, "results"), help="output folder")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = p.parse_args(argv)
+    agents = [load_agent(s) for s in args.model]
+    pols = policies(args.fractions, agents)
+    cases = [("generated", f"seed{s}", None, {"seed": s}) for s in parse_seeds(args.seeds)]
+    shared = [load_zmap(os.path.join(SHARED_DIR, f"{n}.npy")) for n in args.shared]
+    cases += [("shared", n, k, {"seed": 0, "options": {"surface_index": k}}) for k, n in enumerate(args.shared)]
+    env_for = {c: StepLengthEnv(continuous=c) for c in (False, True)}
+    shared_env_for = {c: StepLengthEnv(continuous=c, surfaces=shared) for c in (False, True)} if shared else {}
+    rows = []
+    bar = tqdm(total=len(cases) * len(pols), disable=args.quiet or not sys.stderr.isatty(), file=sys.stderr)
+    for set_name, surface, index, reset_kwargs in cases:
+        for name, continuous, policy in pols:
+            env = env_for[continuous] if index is None else shared_env_for[continuous]
+            rows.append({"set": set_name, "surface": surface, "policy": name, **run_episode(env, policy, reset_kwargs)})
+            bar.update()
+    bar.close()
+    tol = env_for[True].params.tol_mm
+    greedy = {(r["set"], r["surface"]): r["n_points"] for r in rows if r["policy"] == "greedy"}
+    for r in rows:
+        r["points_vs_greedy"] = r["n_points"] / greedy[(r["set"], r["surface"])]
+    summary = []
+    for set_name in dict.fromkeys(r["set"] for r in rows):
+        g = sum(n for (s, _), n in greedy.items() if s == set_name)
+        for name, _, _ in pols:
+            sel = [r for r in rows if r["set"] == set_name and r["policy"] == name]
+            t = totals(sel, tol)
+            t["points_vs_greedy"] = t["n_points"] / g
+            summary.append({"set": set_name, "surface": "ALL", "policy": name, **t})
+
+    os.makedirs(args.out, exist_ok=True)
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=FIELDS, extrasaction="ignore", lineterminator="\n")
+    w.writeheader()
+    for r in rows + summary:
+        w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items() if k in FIELDS})
+    write_text_atomic(os.path.join(args.out, "step_length_eval.csv"), buf.getvalue())
+    save_figure_atomic(pareto_figure(summary, tol), os.path.join(args.out, "step_length_pareto.png"))
+    command = " ".join(shlex.quote(a) for a in ["python", "experiments/evaluate_step_length.py",
+                                                 *(sys.argv[1:] if argv is None else argv)])
+    write_text_atomic(os.path.join(args.out, "step_length_eval.cmd"), command + "\n")
+    width = max(len(s["policy"]) for s in summary)
+    print(f"{'set':10} {'policy':{width}} {'points':>8} {'vs greedy':>9} {'max dev':>9} {'rms dev':>9} {'over tol':>8}")
+    for s in summary:
+        print(f"{s['set']:10} {s['policy']:{width}} {s['n_points']:8d} {s['points_vs_greedy']:9.3f} "
+              f"{s['max_dev_mm']:9.4f} {s['rms_dev_mm']:9.4f} {s['share_over_tol']:8.3f}")
+    return 0 if all(math.isfinite(s["max_dev_mm"]) for s in summary) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

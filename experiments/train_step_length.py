@@ -1,0 +1,175 @@
+"""Train a step-length policy with stable-baselines3 (PPO, or DQN on the discrete ladder).
+
+    python experiments/train_step_length.py --algo ppo --n-timesteps 100000 --seed 0 --n-envs 2 \
+        --log-folder experiments/results/step_length_runs/ppo
+
+Hyperparameters and environment arguments come from a YAML file (``--config``, default
+``experiments/configs/<algo>.yaml``): top-level ``env_id`` and ``env_kwargs`` (the
+``StepLengthEnv`` arguments; ``surface_spec`` as a mapping of ``SurfaceSpec`` fields) and a
+section named after the algorithm with the SB3 constructor arguments. The run's folder gets
+``model.zip`` (the final model), ``best_model.zip`` and ``evaluations.npz`` (EvalCallback on a
+separately seeded, Monitor-wrapped environment), ``config.yaml`` (the exact resolved config, the
+arguments and the library versions), ``command.txt`` (the command line), and TensorBoard logs
+under ``runs/`` (git-ignored) when tensorboard is installed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import io
+import os
+import shlex
+import sys
+
+import numpy as np
+import yaml
+from tqdm import tqdm
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)
+
+import gymnasium  # noqa: E402
+import stable_baselines3  # noqa: E402
+import torch  # noqa: E402
+from stable_baselines3 import DQN, PPO  # noqa: E402
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback  # noqa: E402
+from stable_baselines3.common.env_util import make_vec_env  # noqa: E402
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv  # noqa: E402
+
+import envs  # noqa: E402  (registers the environments)
+from envs.surfaces import SurfaceSpec  # noqa: E402
+from nozzlepath.fileio import write_bytes_atomic, write_text_atomic  # noqa: E402
+
+ALGOS = {"ppo": PPO, "dqn": DQN}
+DEFAULT_ENV_ID = {"ppo": "nozzlepath/StepLength-v0", "dqn": "nozzlepath/StepLength-v0"}
+EVAL_SEED_OFFSET = 10_000  # the evaluation env's seed: training seed + this
+
+
+class TqdmCallback(BaseCallback):
+    """A tqdm progress bar over the environment steps (stderr; off when not a TTY or with --quiet)."""
+
+    def __init__(self, disable: bool):
+        super().__init__()
+        self.disable = disable
+
+    def _on_training_start(self) -> None:
+        self.bar = tqdm(total=self.locals["total_timesteps"], unit="step", disable=self.disable, file=sys.stderr)
+
+    def _on_step(self) -> bool:
+        self.bar.update(self.training_env.num_envs)
+        return True
+
+    def _on_training_end(self) -> None:
+        self.bar.close()
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--algo", choices=sorted(ALGOS), default="ppo")
+    p.add_argument("--config", help="YAML config (default experiments/configs/<algo>.yaml)")
+    p.add_argument("--env-id", help="override the config's env_id (DQN needs the discrete StepLength-v0)")
+    p.add_argument("--n-timesteps", type=int, default=100_000, help="environment steps to train for")
+    p.add_argument("--seed", type=int, default=0, help="seed of the training envs, the model and torch")
+    p.add_argument("--n-envs", type=int, default=1, help="parallel training environments")
+    p.add_argument("--vec", choices=("dummy", "subproc"), default=None,
+                   help="vector env (default: subproc when --n-envs > 1)")
+    p.add_argument("--log-folder", required=True, help="output folder of this run")
+    p.add_argument("--eval-freq", type=int, default=10_000, help="evaluate every this many steps (all envs)")
+    p.add_argument("--eval-episodes", type=int, default=3, help="episodes per evaluation")
+    p.add_argument("--torch-threads", type=int, default=1, help="torch CPU threads (the machine is shared)")
+    p.add_argument("--no-tensorboard", action="store_true", help="do not write TensorBoard logs")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+def load_config(path: str) -> dict:
+    with open(path, encoding="utf-8") as fh:
+        cfg = yaml.safe_load(fh) or {}
+    if not isinstance(cfg, dict):
+        raise SystemExit(f"config {path} must be a mapping")
+    return cfg
+
+
+def env_kwargs_from_config(raw: dict | None) -> dict:
+    """StepLengthEnv keyword arguments from the config's plain YAML values."""
+    kwargs = dict(raw or {})
+    if isinstance(kwargs.get("surface_spec"), dict):
+        spec = {k: tuple(v) if isinstance(v, list) else v for k, v in kwargs["surface_spec"].items()}
+        kwargs["surface_spec"] = SurfaceSpec(**spec)
+    return kwargs
+
+
+def make_env(env_id: str, n_envs: int, seed: int, vec: str, env_kwargs: dict):
+    """SB3 vector env; the ``envs:`` prefix makes gymnasium import the package in fresh subprocesses."""
+    cls = SubprocVecEnv if vec == "subproc" else DummyVecEnv
+    return make_vec_env(f"envs:{env_id}", n_envs=n_envs, seed=seed, vec_env_cls=cls, env_kwargs=env_kwargs)
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.n_timesteps < 1 or args.n_envs < 1 or args.eval_freq < 1 or args.eval_episodes < 1:
+        raise SystemExit("--n-timesteps, --n-envs, --eval-freq and --eval-episodes must be >= 1")
+    config_path = args.config or os.path.join(HERE, "configs", f"{args.algo}.yaml")
+    cfg = load_config(config_path)
+    env_id = args.env_id or cfg.get("env_id") or DEFAULT_ENV_ID[args.algo]
+    if env_id not in envs.ENV_IDS:
+        raise SystemExit(f"--env-id must be one of {envs.ENV_IDS}, got {env_id!r}")
+    if args.algo == "dqn" and env_id != envs.ENV_IDS[0]:
+        raise SystemExit(f"DQN needs the discrete action space of {envs.ENV_IDS[0]}")
+    hyper = dict(cfg.get(args.algo) or {})
+    policy = hyper.pop("policy", "MlpPolicy")
+    env_kwargs = env_kwargs_from_config(cfg.get("env_kwargs"))
+    vec = args.vec or ("subproc" if args.n_envs > 1 else "dummy")
+    os.makedirs(args.log_folder, exist_ok=True)
+
+    torch.set_num_threads(args.torch_threads)
+    train_env = make_env(env_id, args.n_envs, args.seed, vec, env_kwargs)
+    eval_env = make_env(env_id, 1, args.seed + EVAL_SEED_OFFSET, "dummy", env_kwargs)
+    tensorboard = None
+    if not args.no_tensorboard and importlib.util.find_spec("tensorboard") is not None:
+        tensorboard = os.path.join(args.log_folder, "runs")  # git-ignored
+    model = ALGOS[args.algo](policy, train_env, seed=args.seed, verbose=0, tensorboard_log=tensorboard, **hyper)
+    resolved = {
+        "algo": args.algo,
+        "env_id": env_id,
+        "env_kwargs": cfg.get("env_kwargs") or {},
+        args.algo: {"policy": policy, **hyper},
+        "args": vars(args),
+        "config_file": os.path.relpath(config_path, ROOT),
+        "versions": {
+            "stable_baselines3": str(stable_baselines3.__version__),
+            "torch": str(torch.__version__),
+            "gymnasium": str(gymnasium.__version__),
+            "numpy": str(np.__version__),
+        },
+    }
+    write_text_atomic(os.path.join(args.log_folder, "config.yaml"), yaml.safe_dump(resolved, sort_keys=True))
+    command = "python " + " ".join(shlex.quote(a) for a in ["experiments/train_step_length.py", *sys.argv[1:]]) \
+        if argv is None else "train_step_length.main(" + repr(list(argv)) + ")"
+    write_text_atomic(os.path.join(args.log_folder, "command.txt"), command + "\n")
+    evaluate = EvalCallback(
+        eval_env,
+        n_eval_episodes=args.eval_episodes,
+        eval_freq=max(1, args.eval_freq // args.n_envs),
+        best_model_save_path=args.log_folder,
+        log_path=args.log_folder,
+        deterministic=True,
+        verbose=0,
+    )
+    quiet = args.quiet or not sys.stderr.isatty()
+    try:
+        model.learn(total_timesteps=args.n_timesteps, callback=CallbackList([TqdmCallback(quiet), evaluate]))
+        buf = io.BytesIO()
+        model.save(buf)
+        write_bytes_atomic(os.path.join(args.log_folder, "model.zip"), buf.getvalue())
+    finally:
+        train_env.close()
+        eval_env.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -29,6 +29,9 @@ import numpy as np
 
 from .errors import ParameterError
 
+#: Points this close (mm) outside a bead's edge still count as on it, so that grid nodes exactly on an edge
+#: (beads at spacing w whose edges meet on a node) are covered whatever the rounding.
+EDGE_EPS_MM = 1e-9
 #: The share of the w x h rectangle that the two rounded sides leave empty: 1 - pi/4.
 SHAPE_LOSS = 1.0 - math.pi / 4.0
 
@@ -115,13 +118,14 @@ def edge_drop_mm(offset_mm, width_mm, height_mm):
     """Depth (mm) of the bead's top below its level top at lateral distance ``offset_mm`` from its centre line.
 
     0 over the flat middle ``|u| <= (w - h)/2``; on the rounded side ``h/2 - sqrt((h/2)^2 - v^2)`` with
-    ``v = |u| - (w - h)/2``, reaching h/2 at the edge ``|u| = w/2``; +inf beyond (no bead).
+    ``v = |u| - (w - h)/2``, reaching h/2 at the edge ``|u| = w/2``; +inf beyond (no bead; slack
+    :data:`EDGE_EPS_MM`).
     Scalar and numba-compiled: the rasteriser calls it per grid node; :func:`bead_profile_mm` is the
     vectorised form.
     """
     u = abs(offset_mm)
     half = 0.5 * width_mm
-    if u > half:
+    if u > half + EDGE_EPS_MM:
         return np.inf
     r = 0.5 * height_mm
     v = u - (half - r)

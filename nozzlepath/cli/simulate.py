@@ -1,9 +1,113 @@
-"""`nozzlepath simulate` (being written)."""
+"""`nozzlepath simulate GCODE --surface SURFACE`: the surface a G-code file would leave, and its error."""
+
+from __future__ import annotations
+
+import os
+import sys
+
+from ..errors import ParameterError
+from ..fileio import write_json_atomic, write_npy_atomic
+from ..gcode_read import read_gcode
+from ..simulate import DEFAULT_BEAD_WIDTH_MM, INTERIOR_MARGIN_MM, SimulationParams, simulate
+from ..zmap import load_zmap
+from .common import EXIT_OK
 
 
 def add_parser(sub):
-    return sub.add_parser("simulate", help="(not yet available)")
+    p = sub.add_parser(
+        "simulate",
+        help="simulate a G-code print over a design surface: top surface H and its error against S",
+        description="Lay a bead along every extruding move of GCODE (any slicer's), take the highest bead top "
+        "over each node of the design's grid, and measure H - S over the part and its interior.",
+    )
+    p.add_argument("gcode", help="G-code file (mm, G0/G1/G2/G3, absolute or relative E)")
+    p.add_argument("--surface", required=True, help="design surface: .npy (heights, mm) or .npz (z, spacing, origin)")
+    p.add_argument("--spacing", type=float, default=None, metavar="MM",
+                   help="grid spacing of a .npy Z-map in mm (default 0.1; overrides an .npz's own)")
+    p.add_argument("--offset", default="0,0", metavar="X,Y",
+                   help="G-code X,Y of grid node (0,0), as for plan (default 0,0)")
+    p.add_argument("--z-offset", type=float, default=0.0, metavar="MM",
+                   help="G-code Z of design height 0 (plan adds it to every Z; default 0)")
+    p.add_argument("--bead-width", type=float, default=None, metavar="MM",
+                   help=f"bead width for every move (default: the G-code's ;WIDTH: annotations, else "
+                   f"{DEFAULT_BEAD_WIDTH_MM})")
+    p.add_argument("--bead-height", type=float, default=None, metavar="MM",
+                   help="bead height for every move (default: from the extruded volume and the width)")
+    p.add_argument("--filament-diameter", type=float, default=1.75, metavar="MM",
+                   help="filament diameter that turns E into volume (default 1.75)")
+    p.add_argument("--interior-margin", type=float, default=INTERIOR_MARGIN_MM, metavar="MM",
+                   help=f"interior: nodes at least this far from the part's edge (default {INTERIOR_MARGIN_MM})")
+    p.add_argument("--json", metavar="REPORT", help="write the metrics as JSON")
+    p.add_argument("--plot", metavar="PNG", help="draw S, H and H - S side by side")
+    p.add_argument("--heightmap", metavar="OUT.npy", help="write H (mm, NaN where uncovered) on the design's grid")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    return p
 
 
-def run(args):
-    raise SystemExit("nozzlepath simulate: not yet available")
+def _parse_offset(text) -> tuple[float, float]:
+    parts = str(text).replace(" ", "").split(",")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        return float(parts[0]), float(parts[1])
+    except ValueError:
+        raise ParameterError(f"--offset must be two numbers X,Y in mm, got {text!r}") from None
+
+
+def _check_output(option, path, ext):
+    if path is None:
+        return
+    if not path.lower().endswith(ext):
+        raise ParameterError(f"{option} must name a {ext} file, got {path!r}")
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise ParameterError(f"{option}: folder {folder} does not exist")
+
+
+def _summary(report) -> str:
+    mv, bead = report["moves"], report["bead"]
+    lines = [
+        f"moves: {mv['total']} ({mv['extruding']} extruding, {mv['retractions']} retractions); "
+        f"top surface formed by {mv['top_surface']} moves, {mv['top_surface_length_mm']:.1f} mm",
+        f"bead: width {bead['width_mm']:.3f} mm ({bead['width_source']}), height {bead['height_mm']:.3f} mm "
+        f"({bead['height_source']}; 5-95 %: {bead['height_p5_mm']:.3f}-{bead['height_p95_mm']:.3f})",
+    ]
+    for name in ("part", "interior"):
+        m = report[name]
+        if m["rms_mm"] is None:
+            lines.append(f"{name}: no covered node ({m['nodes']} nodes)")
+            continue
+        lines.append(
+            f"{name}: RMS {m['rms_mm']:.4f} mm, mean |e| {m['mean_abs_mm']:.4f}, p95 {m['p95_abs_mm']:.4f}, "
+            f"p99 {m['p99_abs_mm']:.4f}, max {m['max_abs_mm']:.4f} mm, volume {m['volumetric_error_mm3']:.2f} mm^3, "
+            f"scallop {m['scallop_mm']:.4f} mm, uncovered {100 * m['uncovered_share']:.2f} %"
+        )
+    return "\n".join(lines)
+
+
+def run(args) -> int:
+    offset = _parse_offset(args.offset)
+    params = SimulationParams(offset_mm=offset, z_offset_mm=args.z_offset, bead_width_mm=args.bead_width,
+                              bead_height_mm=args.bead_height, filament_diameter_mm=args.filament_diameter,
+                              interior_margin_mm=args.interior_margin)
+    _check_output("--json", args.json, ".json")
+    _check_output("--plot", args.plot, ".png")
+    _check_output("--heightmap", args.heightmap, ".npy")
+    zmap = load_zmap(args.surface, spacing_mm=args.spacing)
+    progress = not args.quiet and sys.stderr.isatty()
+    moves = read_gcode(args.gcode, progress=progress)
+    result = simulate(moves, zmap, params, progress=progress)
+    report = dict(result.report, gcode=os.fspath(args.gcode), surface=os.fspath(args.surface))
+    if report["part"]["rms_mm"] is None:
+        print("nozzlepath: warning: no bead covers the design's grid; check --offset (the G-code X,Y of grid "
+              "node (0,0)) and --spacing", file=sys.stderr)
+    if args.json:
+        write_json_atomic(args.json, report)
+    if args.heightmap:
+        write_npy_atomic(args.heightmap, result.height_mm)
+    if args.plot:
+        from ..plot_simulate import plot_simulation
+
+        plot_simulation(zmap, result, args.plot, title=os.path.basename(args.gcode))
+    print(_summary(report))
+    return EXIT_OK

@@ -1,0 +1,98 @@
+"""Figures of a print simulation: design S, simulated top H and error H - S; error maps side by side."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .fileio import save_figure_atomic
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _error_limit(errors) -> float:
+    """Symmetric colour limit (mm): the largest 99th percentile of |H - S| over the maps, at least 1 um."""
+    lim = 1e-3
+    for e in errors:
+        finite = np.abs(e[np.isfinite(e)])
+        if finite.size:
+            lim = max(lim, float(np.percentile(finite, 99)))
+    return lim
+
+
+def _axes_labels(ax):
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+
+
+def plot_simulation(zmap, result, path, *, title: str | None = None) -> None:
+    """Write a PNG: S, H and H - S side by side (error colours symmetric, clipped at the 99th percentile).
+
+    Parameters
+    ----------
+    zmap : ZMap
+        The design surface S.
+    result : SimulationResult
+        From :func:`nozzlepath.simulate.simulate` on the same grid.
+    path : str or path
+        PNG to write (atomically).
+    title : str, optional
+        Figure title.
+    """
+    plt = _pyplot()
+    x0, x1, y0, y1 = zmap.extent_mm
+    ext = (x0, x1, y0, y1)
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.6), constrained_layout=True)
+    vmin, vmax = float(np.nanmin(zmap.z)), float(np.nanmax(zmap.z))
+    for ax, data, name in ((axes[0], zmap.z, "design S (mm)"), (axes[1], result.height_mm, "simulated top H (mm)")):
+        im = ax.imshow(data, origin="lower", extent=ext, vmin=vmin, vmax=vmax, cmap="viridis")
+        fig.colorbar(im, ax=ax, shrink=0.85)
+        ax.set_title(name)
+    lim = _error_limit([result.error_mm])
+    im = axes[2].imshow(result.error_mm, origin="lower", extent=ext, cmap="RdBu_r", vmin=-lim, vmax=lim)
+    fig.colorbar(im, ax=axes[2], shrink=0.85)
+    interior = result.report["interior"]
+    rms = interior["rms_mm"]
+    axes[2].set_title("H - S (mm); interior RMS " + ("n/a" if rms is None else f"{rms:.4f} mm"))
+    for ax in axes:
+        _axes_labels(ax)
+    if title:
+        fig.suptitle(title)
+    save_figure_atomic(fig, path)
+    plt.close(fig)
+
+
+def plot_error_maps(zmap, errors: dict, path, *, title: str | None = None) -> None:
+    """Write a PNG of several H - S maps side by side on one symmetric colour scale.
+
+    Parameters
+    ----------
+    zmap : ZMap
+        The design surface (for the axes' extent).
+    errors : dict of str -> (ny, nx) float, mm
+        Panel title -> error map (NaN where uncovered or outside the part), in display order.
+    path : str or path
+        PNG to write (atomically).
+    """
+    plt = _pyplot()
+    x0, x1, y0, y1 = zmap.extent_mm
+    ext = (x0, x1, y0, y1)
+    n = len(errors)
+    fig, axes = plt.subplots(1, n, figsize=(3.6 * n + 1.2, 3.9), constrained_layout=True, squeeze=False)
+    lim = _error_limit(errors.values())
+    im = None
+    for ax, (name, err) in zip(axes[0], errors.items(), strict=True):
+        im = ax.imshow(err, origin="lower", extent=ext, cmap="RdBu_r", vmin=-lim, vmax=lim)
+        ax.set_title(name, fontsize=9)
+        _axes_labels(ax)
+    fig.colorbar(im, ax=list(axes[0]), shrink=0.85, label="H - S (mm)")
+    if title:
+        fig.suptitle(title)
+    save_figure_atomic(fig, path)
+    plt.close(fig)

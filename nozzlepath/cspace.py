@@ -100,11 +100,31 @@ def _search(pyr, offs, shapes, qi, qj, best, kp, stack, bounds):
     ny = shapes[0, 0]
     nx = shapes[0, 1]
     rt, s, hc = kp[0], kp[2], kp[3]
-    sp = 1
-    stack[0, 0] = shapes.shape[0] - 1
-    stack[1, 0] = 0
-    stack[2, 0] = 0
-    bounds[0] = np.inf
+    # Start below the root: at the level whose blocks are at least as wide as the footprint's
+    # bounding box, seeded with the (at most 2 x 2) blocks of that level that the box overlaps.
+    r = math.sqrt(kp[1])
+    lo_j, hi_j, lo_i, hi_i = qj - r, qj + r, qi - r, qi + r
+    if kp[4] != 0.0:
+        lo_j, hi_j = min(lo_j, qj + kp[5]), max(hi_j, qj + kp[6])
+        lo_i, hi_i = min(lo_i, qi + kp[7]), max(hi_i, qi + kp[8])
+    lo_j, lo_i = max(lo_j - 1.0, 0.0), max(lo_i - 1.0, 0.0)
+    hi_j, hi_i = min(hi_j + 1.0, nx - 1.0), min(hi_i + 1.0, ny - 1.0)
+    sp = 0
+    if lo_j > hi_j or lo_i > hi_i:
+        return best
+    top = shapes.shape[0] - 1
+    lev = 1
+    while lev < top and (1 << lev) < max(hi_j - lo_j, hi_i - lo_i) + 1.0:
+        lev += 1
+    size = 1 << lev
+    for bi in range(int(lo_i) // size, int(hi_i) // size + 1):
+        for bj in range(int(lo_j) // size, int(hi_j) // size + 1):
+            # a stack entry (level, bi, bj) stands for the children of that block
+            stack[0, sp] = lev
+            stack[1, sp] = bi
+            stack[2, sp] = bj
+            bounds[sp] = np.inf
+            sp += 1
     while sp > 0:
         sp -= 1
         if bounds[sp] <= best:

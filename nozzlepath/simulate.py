@@ -7,7 +7,11 @@ Deposition model (one rule for every slicer's G-code):
 * the bead's top follows the nozzle tip's height along the segment (z interpolated between the
   segment's ends, so non-planar lines leave non-planar beads) and is level across its width, falling
   along its rounded sides within the last h/2 of each edge; in plan view a bead is the set of points
-  within w/2 of its segment (round ends, so consecutive segments join without gaps);
+  within w/2 of its segment: a rectangle with a half-disc cap at each end, level at that end's height;
+* where an extruding move continues the previous one (it starts where that one ended), the two beads
+  are one: each keeps of its cap at the joint only the part outside the other's body, i.e. the outer
+  wedge of a corner (a straight joint keeps nothing), so a polyline's bead has no cap standing
+  above the line where it goes downhill; caps at free ends stay whole;
 * the bead's height comes from the filament it holds: area = filament volume / 3-D segment length,
   inverted through :func:`nozzlepath.bead.bead_height_mm` at the bead's width (a bead that would be
   taller than wide is capped at h = w and counted as ``overfull_moves``), unless a height is given;
@@ -128,6 +132,10 @@ class Beads:
     width_mm, height_mm : (m,) float64, mm
     overfull : (m,) bool
         Beads whose filament would not fit a bead of their width (height capped at the width).
+    prev_dir, next_dir : (m, 2) float64
+        Unit XY direction of the bead continued at the start / continuing at the end, (0, 0) at free ends:
+        the start cap keeps only points ahead of the start along ``prev_dir``, the end cap only points behind
+        the end along ``next_dir``.
     width_source, height_source : str
         Where widths and heights came from (``"option"``, ``"gcode ;WIDTH:"``, ``"default"``, ``"volume"``).
     """
@@ -138,6 +146,8 @@ class Beads:
     width_mm: np.ndarray
     height_mm: np.ndarray
     overfull: np.ndarray
+    prev_dir: np.ndarray
+    next_dir: np.ndarray
     width_source: str
     height_source: str
 
@@ -170,11 +180,24 @@ def beads_from_moves(moves: Moves, params: SimulationParams) -> Beads:
         overfull = area > a_max
         height = bead_height_mm(np.minimum(area, a_max), width)
         height_source = "volume"
-    return Beads(idx, start, end, width, height, overfull, width_source, height_source)
+    prev_dir, next_dir = _joints(idx, start, end)
+    return Beads(idx, start, end, width, height, overfull, prev_dir, next_dir, width_source, height_source)
+
+
+def _joints(idx, start, end):
+    """Unit XY directions of the neighbouring bead at each joint of a continuous run, (0, 0) at free ends."""
+    d = end[:, :2] - start[:, :2]
+    unit = d / np.linalg.norm(d, axis=1, keepdims=True)
+    joined = (np.diff(idx) == 1) & np.all(start[1:, :2] == end[:-1, :2], axis=1)
+    prev_dir = np.zeros_like(unit)
+    next_dir = np.zeros_like(unit)
+    prev_dir[1:][joined] = unit[:-1][joined]
+    next_dir[:-1][joined] = unit[1:][joined]
+    return prev_dir, next_dir
 
 
 @numba.njit(cache=True)
-def _rasterise(seg, width, height, spacing, top, owner, touched, first):
+def _rasterise(seg, width, height, prev_dir, next_dir, spacing, top, owner, touched, first):
     """Raise ``top`` (ny, nx) to each bead's top over the nodes it covers; ``owner`` gets the bead index,
     ``touched[k]`` whether bead k covers any node.
 
@@ -189,6 +212,9 @@ def _rasterise(seg, width, height, spacing, top, owner, touched, first):
         dx = x1 - x0
         dy = y1 - y0
         l2 = dx * dx + dy * dy
+        pdx, pdy, ndx, ndy = prev_dir[k, 0], prev_dir[k, 1], next_dir[k, 0], next_dir[k, 1]
+        joined_prev = pdx * pdx + pdy * pdy > 0.0
+        joined_next = ndx * ndx + ndy * ndy > 0.0
         j0 = max(int(math.ceil((min(x0, x1) - half) / spacing)), 0)
         j1 = min(int(math.floor((max(x0, x1) + half) / spacing)), nx - 1)
         i0 = max(int(math.ceil((min(y0, y1) - half) / spacing)), 0)
@@ -198,7 +224,14 @@ def _rasterise(seg, width, height, spacing, top, owner, touched, first):
             for j in range(j0, j1 + 1):
                 px = j * spacing - x0
                 t = (px * dx + py * dy) / l2
-                t = min(max(t, 0.0), 1.0)
+                if t < 0.0:
+                    if joined_prev and px * pdx + py * pdy <= 0.0:
+                        continue  # inside the previous bead's body
+                    t = 0.0
+                elif t > 1.0:
+                    if joined_next and (px - dx) * ndx + (py - dy) * ndy >= 0.0:
+                        continue  # inside the next bead's body
+                    t = 1.0
                 ex = px - t * dx
                 ey = py - t * dy
                 drop = edge_drop_mm(math.sqrt(ex * ex + ey * ey), w, hb)
@@ -236,6 +269,7 @@ def rasterise(beads: Beads, zmap: ZMap, *, progress: bool = False):
     for a in range(0, n, _CHUNK):
         b = min(a + _CHUNK, n)
         _rasterise(seg[a:b], np.ascontiguousarray(beads.width_mm[a:b]), np.ascontiguousarray(beads.height_mm[a:b]),
+                   np.ascontiguousarray(beads.prev_dir[a:b]), np.ascontiguousarray(beads.next_dir[a:b]),
                    zmap.spacing_mm, top, owner, touched[a:b], a)
         if bar is not None:
             bar.update(b - a)

@@ -127,6 +127,22 @@ def test_one_straight_line_gives_the_documented_profile():
     assert np.array_equal(np.isfinite(r.height_mm), d <= w / 2 + 1e-9)
 
 
+def test_a_corner_joint_leaves_neither_notch_nor_cap():
+    w, h = 0.45, 0.2
+    zm = flat_zmap(61, 0.05)
+    # An L from (0.5, 0.5) to (2.5, 0.5) to (2.5, 2.5), going down 0.5 mm: one continuous bead.
+    text = "G0 X0.5 Y0.5 Z1\nG1 X2.5 Y0.5 Z0.75 E0.1\nG1 X2.5 Y2.5 Z0.5 E0.2"
+    r = simulate(parse_gcode(text), zm, SimulationParams(bead_width_mm=w, bead_height_mm=h))
+    yy, xx = np.meshgrid(zm.y_mm, zm.x_mm, indexing="ij")
+    d1 = np.hypot(np.clip(xx, 0.5, 2.5) - xx, yy - 0.5)
+    d2 = np.hypot(xx - 2.5, np.clip(yy, 0.5, 2.5) - yy)
+    assert np.array_equal(np.isfinite(r.height_mm), np.minimum(d1, d2) <= w / 2 + 1e-9)  # the outer wedge is filled
+    # Past the corner along the first leg's direction (x > 2.5) the top is the second leg's, not a cap at z = 0.75.
+    ahead = (xx > 2.5 + 1e-9) & (yy > 0.5 + 1e-9) & (yy <= 2.5) & np.isfinite(r.height_mm)
+    second = 0.75 - 0.25 * (yy - 0.5) / 2.0 - (h - bead_profile_mm(np.clip(xx - 2.5, -w, w), w, h))
+    np.testing.assert_allclose(r.height_mm[ahead], second[ahead], atol=1e-12)
+
+
 def test_oblique_line_matches_a_brute_force_reference():
     w, h = 0.5, 0.25
     zm = flat_zmap(101, 0.02)
@@ -190,11 +206,17 @@ def test_pass_along_a_slope_is_exact_and_across_it_leaves_the_sawtooth():
     pitch = 0.3  # < w - h: flat tops overlap, no ripple
     lanes = np.arange(-0.3, 4.31, pitch)
     area = bead_area_mm2(w, h)
-    # Along the slope: z = 1 + slope * x, lines along x riding on it.
+    # Along the slope: z = 1 + slope * x, zigzag lines along x riding on it, each split into 0.7 mm
+    # segments (a planner's NL-points): the joints leave no cap standing above the downhill lines.
     along = ZMap(1.0 + slope * np.broadcast_to(coords, (n, n)), grid)
-    segs = [((-0.5, y, 1.0 - 0.5 * slope), (4.5, y, 1.0 + 4.5 * slope)) for y in lanes]
-    r = simulate(parse_gcode(gcode(segs, area)), along, SimulationParams(bead_width_mm=w, bead_height_mm=h))
-    assert r.report["interior"]["max_abs_mm"] < 1e-9
+    xs = np.linspace(-0.5, 4.5, 8)
+    segs = []
+    for k, y in enumerate(lanes):
+        pts = [(x, y, 1.0 + slope * x) for x in (xs if k % 2 == 0 else xs[::-1])]
+        segs += list(zip(pts[:-1], pts[1:], strict=True))
+    text = gcode(segs, area).replace("\nG0 ", "\nG1 ")  # no travels inside a line: one continuous run
+    r = simulate(parse_gcode(text), along, SimulationParams(bead_width_mm=w, bead_height_mm=h))
+    assert r.report["interior"]["max_abs_mm"] < 1e-6  # the G-code's 6 decimals
     # Across the slope: z = 1 + slope * y, the same lines level at their own height.
     across = ZMap(1.0 + slope * np.broadcast_to(coords[:, None], (n, n)), grid)
     segs = [((-0.5, y, 1.0 + slope * y), (4.5, y, 1.0 + slope * y)) for y in lanes]

@@ -11,6 +11,7 @@ from ..gcode_read import read_gcode
 from ..simulate import DEFAULT_BEAD_WIDTH_MM, INTERIOR_MARGIN_MM, SimulationParams, simulate
 from ..zmap import load_zmap
 from .common import EXIT_OK
+from .paths import require_suffix
 
 
 def add_parser(sub):
@@ -54,16 +55,6 @@ def _parse_offset(text) -> tuple[float, float]:
         raise ParameterError(f"--offset must be two numbers X,Y in mm, got {text!r}") from None
 
 
-def _check_output(option, path, ext):
-    if path is None:
-        return
-    if not path.lower().endswith(ext):
-        raise ParameterError(f"{option} must name a {ext} file, got {path!r}")
-    folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise ParameterError(f"{option}: folder {folder} does not exist")
-
-
 def _summary(report) -> str:
     mv, bead = report["moves"], report["bead"]
     lines = [
@@ -90,9 +81,9 @@ def run(args) -> int:
     params = SimulationParams(offset_mm=offset, z_offset_mm=args.z_offset, bead_width_mm=args.bead_width,
                               bead_height_mm=args.bead_height, filament_diameter_mm=args.filament_diameter,
                               interior_margin_mm=args.interior_margin)
-    _check_output("--json", args.json, ".json")
-    _check_output("--plot", args.plot, ".png")
-    _check_output("--heightmap", args.heightmap, ".npy")
+    require_suffix(args.json, ".json", "--json")
+    require_suffix(args.plot, ".png", "--plot")
+    require_suffix(args.heightmap, ".npy", "--heightmap")
     zmap = load_zmap(args.surface, spacing_mm=args.spacing)
     progress = not args.quiet and sys.stderr.isatty()
     moves = read_gcode(args.gcode, progress=progress)

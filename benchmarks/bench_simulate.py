@@ -1,0 +1,112 @@
+"""How long `nozzlepath simulate` takes: reading G-code, laying beads, metrics, for 10k to 300k moves.
+
+    python benchmarks/bench_simulate.py [--sizes 10000,100000,300000] [--gcode FILE --surface NPY --offset X,Y ...]
+
+Target (issue 4): a 100k-move file simulates in a few seconds. Each synthetic row writes a non-planar
+zigzag raster over the shared dome (401 x 401 nodes, 0.1 mm): lines 0.45 mm apart, split into
+segments of equal length so that the file holds the requested number of extruding moves, with the
+nozzle tip on the surface, absolute E. "read" is :func:`read_gcode` (Python, per line), "beads" the
+bead geometry and the numba rasteriser alone (compiled before timing), "simulate" the whole
+:func:`simulate` (beads and metrics); "total" = read + simulate, what the CLI spends. A ``--gcode``
+row times a given file (e.g. PrusaSlicer output) the same way.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import tempfile
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)
+
+import numpy as np  # noqa: E402
+
+from nozzlepath.bead import bead_area_mm2  # noqa: E402
+from nozzlepath.gcode_read import read_gcode  # noqa: E402
+from nozzlepath.simulate import SimulationParams, beads_from_moves, rasterise, simulate  # noqa: E402
+from nozzlepath.zmap import load_zmap  # noqa: E402
+
+SURFACE = os.path.join(ROOT, "..", "shared", "surfaces", "dome.npy")
+
+
+def raster_gcode(zmap, n_moves: int, spacing_mm: float = 0.45) -> str:
+    """A zigzag raster over the Z-map with about ``n_moves`` extruding moves, tip on the surface."""
+    x0, x1, y0, y1 = zmap.extent_mm
+    lanes = np.arange(y0, y1 + 1e-9, spacing_mm)
+    per_lane = max(1, math.ceil(n_moves / lanes.size))
+    xs = np.linspace(x0, x1, per_lane + 1)
+    area = bead_area_mm2(0.45, 0.2)
+    fil = math.pi / 4 * 1.75**2
+    out, e = ["G21", "G90", "M82", "G92 E0"], 0.0
+    for k, y in enumerate(lanes):
+        row = min(int(round((y - y0) / zmap.spacing_mm)), zmap.shape[0] - 1)
+        cols = np.clip(np.round((xs - x0) / zmap.spacing_mm).astype(int), 0, zmap.shape[1] - 1)
+        z = zmap.z[row, cols]
+        order = range(xs.size) if k % 2 == 0 else range(xs.size - 1, -1, -1)
+        first = True
+        prev = None
+        for j in order:
+            if first:
+                out.append(f"G0 X{xs[j]:.3f} Y{y:.3f} Z{z[j]:.3f}")
+                first = False
+            else:
+                e += area * math.dist(prev, (xs[j], y, z[j])) / fil
+                out.append(f"G1 X{xs[j]:.3f} Y{y:.3f} Z{z[j]:.3f} E{e:.5f}")
+            prev = (xs[j], y, z[j])
+    return "\n".join(out) + "\n"
+
+
+def time_file(path, zmap, params):
+    t0 = time.perf_counter()
+    moves = read_gcode(path)
+    t1 = time.perf_counter()
+    beads = beads_from_moves(moves, params)
+    rasterise(beads, zmap)
+    t2 = time.perf_counter()
+    simulate(moves, zmap, params)
+    t3 = time.perf_counter()
+    return moves, t1 - t0, t2 - t1, t3 - t2
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--sizes", default="10000,100000,300000", help="extruding moves per synthetic file")
+    p.add_argument("--gcode", help="also time this G-code file")
+    p.add_argument("--surface", default=SURFACE, help="Z-map for --gcode (default: the shared dome)")
+    p.add_argument("--offset", default="0,0", help="G-code X,Y of grid node (0,0) for --gcode")
+    p.add_argument("--z-offset", type=float, default=0.0, help="G-code Z of design height 0 for --gcode")
+    args = p.parse_args(argv)
+    zmap = load_zmap(SURFACE)
+    params = SimulationParams(bead_width_mm=0.45)
+    # Compile (or load from the numba cache) outside the timings.
+    with tempfile.TemporaryDirectory() as tmp:
+        warm = os.path.join(tmp, "warm.gcode")
+        with open(warm, "w") as fh:
+            fh.write(raster_gcode(zmap, 100))
+        time_file(warm, zmap, params)
+        rows = []
+        for n in (int(v) for v in args.sizes.split(",")):
+            path = os.path.join(tmp, f"raster_{n}.gcode")
+            with open(path, "w") as fh:
+                fh.write(raster_gcode(zmap, n))
+            rows.append(("synthetic raster, dome", os.path.getsize(path), *time_file(path, zmap, params)))
+        if args.gcode:
+            gz = load_zmap(args.surface)
+            ox, oy = (float(v) for v in args.offset.split(","))
+            gp = SimulationParams(offset_mm=(ox, oy), z_offset_mm=args.z_offset)
+            rows.append((os.path.basename(args.gcode), os.path.getsize(args.gcode), *time_file(args.gcode, gz, gp)))
+    print(f"{'file':<28} {'MB':>6} {'moves':>8} {'extruding':>9} {'read s':>7} {'beads s':>8} "
+          f"{'simulate s':>10} {'total s':>8}")
+    for name, size, moves, t_read, t_beads, t_sim in rows:
+        print(f"{name:<28} {size / 1e6:>6.1f} {len(moves):>8} {int(moves.extruding.sum()):>9} {t_read:>7.2f} "
+              f"{t_beads:>8.2f} {t_sim:>10.2f} {t_read + t_sim:>8.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -12,9 +12,12 @@ until the opposite edge; the next pass is at v + dv. Every NL-point's height is
 ``NLSurface.height_at``. Beyond the paper, every NL-line is checked against the NL-surface
 (:func:`line_deviation`); where it gouges or floats by more than tol the step is shortened
 (the sagitta grows with the square of the step, so by sqrt(tol / deviation)), down to a
-quarter of the grid spacing; a line that still gouges at that length crosses a jump of the
-C-space (a post entering the cone's rim or the block) and is not printed: the run breaks there
-and a travel lifts over it. Runs also break where the part ends (NaN) and resume after a travel.
+quarter of the grid spacing; a line still off by more than tol at that length crosses a jump
+of the C-space (a post entering the cone's rim or the block, where the Lipschitz bound between
+samples does not hold) and is not printed: the run breaks there and a travel lifts over it.
+Runs also break where the part ends (NaN) and resume after a travel. Beyond the paper too, the
+part's boundary loops are printed first as perimeters (:func:`perimeter_loops`): raster passes
+that end on a slanted edge leave the edge between their ends uncovered.
 """
 
 from __future__ import annotations
@@ -38,8 +41,6 @@ from .zmap import ZMap
 
 # Shortest step (grid spacings) the line check shortens to before it calls a line a jump.
 MIN_STEP_CELLS = 0.25
-# Segment ends (part edges along a pass) are located by this many bisections of a sample gap.
-EDGE_BISECTIONS = 48
 # Step shortening: new = old * max(SHRINK_FLOOR, SHRINK_MARGIN * sqrt(tol / deviation)).
 SHRINK_MARGIN = 0.98
 SHRINK_FLOOR = 0.25
@@ -186,56 +187,80 @@ def line_deviation(nls: NLSurface, p0_mm, p1_mm, *, stop_mm: float = 0.0) -> tup
     return float(g), float(f)
 
 
-@numba.njit(cache=True)
-def _segments(fld, v, u_lo, u_hi):
-    """(k, 2) array of [u_start, u_end] where the line at pick v runs over material, in increasing u."""
-    h = fld[6][2]
-    n = max(1, int(math.ceil((u_hi - u_lo) / (nlfield.SAMPLE_CELLS * h))))
-    out = np.empty((n + 2, 2))
-    k = 0
-    prev = False
-    start = u_lo
-    u_prev = u_lo
-    for i in range(n + 1):
-        u = u_lo + (u_hi - u_lo) * i / n
-        x, y = nlfield.frame_xy(fld, u, v)
-        inside = nlfield.in_material(fld, x, y)
-        if inside != prev and i > 0:
-            lo, hi = u_prev, u  # lo has state prev, hi has state inside
-            for _ in range(EDGE_BISECTIONS):
-                mid = 0.5 * (lo + hi)
-                xm, ym = nlfield.frame_xy(fld, mid, v)
-                if nlfield.in_material(fld, xm, ym) == prev:
-                    lo = mid
-                else:
-                    hi = mid
-            if inside:
-                start = hi
-            else:
-                out[k, 0] = start
-                out[k, 1] = lo
-                k += 1
-        elif inside and i == 0:
-            start = u
-        prev = inside
-        u_prev = u
-    if prev:
-        out[k, 0] = start
-        out[k, 1] = u_hi
-        k += 1
-    return out[:k]
-
-
 def pass_segments(nls: NLSurface, frame: RasterFrame, v_mm: float) -> list[tuple[float, float]]:
     """Where the pass at pick coordinate ``v_mm`` crosses material: [(u_start, u_end), ...] in mm, increasing u.
 
     Material is where the design surface's bilinear interpolation exists (all four nodes of the
-    cell finite); ends are located to 2^-48 of a sample gap. Zero-length touches are dropped.
+    cell finite). Exact: the line is cut where it crosses the grid lines and each piece is tested
+    inside its cell; ends are pulled 1e-9 mm inwards so they lie in a material cell.
     """
-    x0, x1, y0, y1 = nls.zmap.extent_mm
-    u, _ = frame.to_frame(np.array([x0, x1, x0, x1]), np.array([y0, y0, y1, y1]))
-    segs = _segments(frame.field(nls), float(v_mm), float(u.min()), float(u.max()))
-    return [(float(a), float(b)) for a, b in segs if b - a > 1e-9]
+    zm = nls.zmap
+    x0, x1, y0, y1 = zm.extent_mm
+    c, s = frame._cs
+    u_c, _ = frame.to_frame(np.array([x0, x1, x0, x1]), np.array([y0, y0, y1, y1]))
+    lo, hi = float(u_c.min()), float(u_c.max())
+    px, py = frame.to_xy(0.0, float(v_mm))  # the line is (px, py) + u (c, s)
+    cuts = [np.array([lo, hi])]
+    if abs(c) > 1e-12:
+        cuts.append((zm.x_mm - px) / c)
+    if abs(s) > 1e-12:
+        cuts.append((zm.y_mm - py) / s)
+    u = np.unique(np.clip(np.concatenate(cuts), lo, hi))
+    if u.size < 2:
+        return []
+    xm, ym = frame.to_xy(0.5 * (u[:-1] + u[1:]), float(v_mm))
+    inside = np.isfinite(nls.design_at(xm, ym)).astype(np.int8)
+    flips = np.diff(np.concatenate(([0], inside, [0])))
+    starts, ends = np.nonzero(flips == 1)[0], np.nonzero(flips == -1)[0]
+    eps = 1e-9
+    return [(float(u[a]) + eps, float(u[b]) - eps) for a, b in zip(starts, ends, strict=True)
+            if u[b] - u[a] > 4 * eps]
+
+
+def perimeter_loops(zmap: ZMap) -> list[np.ndarray]:
+    """Boundaries of the material domain (union of full cells) as closed XY polylines (m, 2), mm.
+
+    Counter-clockwise around material (holes clockwise), along cell edges, straight runs merged;
+    each loop's last vertex repeats its first. Deterministic order.
+    """
+    m = zmap.mask
+    full = np.pad(m[:-1, :-1] & m[1:, :-1] & m[:-1, 1:] & m[1:, 1:], 1)
+    c = full[1:-1, 1:-1]
+    i, j = np.nonzero(c)
+    # (condition, start node offset, end node offset) per edge, material on the left.
+    sides = (
+        (~full[:-2, 1:-1], (0, 0), (0, 1)),   # bottom, +x
+        (~full[1:-1, 2:], (0, 1), (1, 1)),    # right, +y
+        (~full[2:, 1:-1], (1, 1), (1, 0)),    # top, -x
+        (~full[1:-1, :-2], (1, 0), (0, 0)),   # left, -y
+    )
+    edges = []
+    for cond, a, b in sides:
+        k = cond[i, j]
+        edges += [((ii + a[0], jj + a[1]), (ii + b[0], jj + b[1])) for ii, jj in zip(i[k], j[k], strict=True)]
+    edges.sort()
+    out: dict = {}
+    for e in edges:
+        out.setdefault(e[0], []).append(e[1])
+    loops = []
+    for start in sorted(out):
+        while out.get(start):
+            loop = [start]
+            node = start
+            while True:
+                nxt = out[node].pop(0)
+                loop.append(nxt)
+                node = nxt
+                if node == start:
+                    break
+            pts = np.array(loop, dtype=np.float64)
+            d = np.diff(pts, axis=0)
+            turn = np.ones(len(pts), dtype=bool)
+            turn[1:-1] = np.any(d[1:] != d[:-1], axis=1)
+            pts = pts[turn]
+            h = zmap.spacing_mm
+            loops.append(np.column_stack((zmap.origin_mm[0] + pts[:, 1] * h, zmap.origin_mm[1] + pts[:, 0] * h)))
+    return loops
 
 
 @numba.njit(cache=True)
@@ -274,7 +299,7 @@ def _march(fld, u_start, length, v, dirn, lam_max, tol, width, lip, step_min, ou
             if dev <= tol:
                 break
             if ds <= step_min * (1.0 + 1e-9):
-                broken = g > tol
+                broken = True  # still off by more than tol at the shortest step: a jump of the C-space
                 break
             splits += 1
             ds = max(step_min, ds * max(SHRINK_FLOOR, SHRINK_MARGIN * math.sqrt(tol / dev)))
@@ -308,9 +333,51 @@ def _resolve(surface, nozzle):
     return nl_surface(surface, nozzle if nozzle is not None else Nozzle())
 
 
+class _Walker:
+    """Runs the march kernel for one planning job and keeps its counts and extremes."""
+
+    def __init__(self, nls: NLSurface, params: PlanParams):
+        self.nls, self.p = nls, params
+        self.lip = nlfield.lipschitz(nls)
+        self.step_min = MIN_STEP_CELLS * nls.zmap.spacing_mm
+        self.splits = self.breaks = 0
+        self.gouge = self.float = 0.0
+
+    def walk(self, fld, start: float, length: float, v: float, dirn: float):
+        """NL-points (n, 3) of one line piece, its jump flags (n,) and min cos(alpha_p)."""
+        cap = int(math.ceil(length / self.step_min)) + 3
+        out_s, out_z, out_brk = np.empty(cap), np.empty(cap), np.zeros(cap, np.bool_)
+        p = self.p
+        n, cmin, ns, nb, g, f = _march(fld, start, length, v, dirn, p.lambda_max_mm, p.tol_mm, p.width_mm,
+                                       self.lip, self.step_min, out_s, out_z, out_brk)
+        self.splits, self.breaks = self.splits + ns, self.breaks + nb
+        self.gouge, self.float = max(self.gouge, g), max(self.float, f)
+        geo = fld[6]
+        u = start + dirn * out_s[:n]
+        x = geo[3] + u * geo[5] - v * geo[6]
+        y = geo[4] + u * geo[6] + v * geo[5]
+        return np.column_stack((x, y, out_z[:n])), out_brk[:n], cmin
+
+    def perimeter(self, loop: np.ndarray) -> list[np.ndarray]:
+        """Runs of NL-points along one boundary loop (each straight edge walked with the step rule)."""
+        pts, brk = [], []
+        for a, b in zip(loop[:-1], loop[1:], strict=True):
+            d = b - a
+            fld = nlfield.field(self.nls, (float(a[0]), float(a[1])), math.degrees(math.atan2(d[1], d[0])))
+            q, k, _ = self.walk(fld, 0.0, float(np.hypot(*d)), 0.0, 1.0)
+            pts.append(q[:-1])  # the next edge starts at this edge's end
+            brk.append(k[:-1])
+        pts.append(q[-1:])
+        brk.append(np.zeros(1, np.bool_))
+        return _runs(np.concatenate(pts), np.concatenate(brk))
+
+
 def plan(surface, nozzle: Nozzle | None = None, params: PlanParams | None = None, *,
          extrusion: ExtrusionParams | None = None, progress: bool = False) -> Toolpath:
     """Plan collision-free XY-parallel toolpaths on the NL-surface of ``surface``.
+
+    Perimeters first (``params.perimeters``: the part's boundary loops, so the edges between
+    pass ends are covered), then the raster passes, joined by collision-free travels.
 
     Parameters
     ----------
@@ -334,6 +401,8 @@ def plan(surface, nozzle: Nozzle | None = None, params: PlanParams | None = None
         The nozzle cannot reach the surface within ``params.tol_mm`` and ``allow_unprintable`` is False;
         carries the :class:`~nozzlepath.printability.PrintabilityReport`.
     """
+    from tqdm import tqdm
+
     from .printability import check_printability
 
     params = params or PlanParams()
@@ -343,20 +412,16 @@ def plan(surface, nozzle: Nozzle | None = None, params: PlanParams | None = None
     if not report.printable and not params.allow_unprintable:
         raise UnprintableError(report.summary(), report)
     zm = nls.zmap
-    frame, u_max, v_max = raster_frame(zm, params.angle_deg)
+    frame, _, v_max = raster_frame(zm, params.angle_deg)
     fld = frame.field(nls)
-    lip = nlfield.lipschitz(nls)
-    h = zm.spacing_mm
-    step_min = MIN_STEP_CELLS * h
-    rate = filament_per_mm(nls.nozzle, params.width_mm, extrusion)
+    walker = _Walker(nls, params)
+    runs = []  # (points, v_mm, line_index, kind)
+    loops = perimeter_loops(zm) if params.perimeters else []
+    for k, loop in enumerate(loops):
+        runs += [(r, math.nan, -1 - k, "perimeter") for r in walker.perimeter(loop)]
 
-    runs, run_v, run_line = [], [], []
-    splits = breaks = 0
-    gmax = fmax = 0.0
     min_dv = math.inf
     v, line = 0.0, 0
-    from tqdm import tqdm
-
     bar = tqdm(total=round(v_max, 3), unit="mm", desc="plan", file=sys.stderr,
                disable=not (progress and sys.stderr.isatty()))
     while True:
@@ -364,20 +429,10 @@ def plan(surface, nozzle: Nozzle | None = None, params: PlanParams | None = None
         backwards = params.pattern == "zigzag" and line % 2 == 1
         cmin = 1.0
         for a, b in (reversed(segs) if backwards else segs):
-            length = b - a
-            cap = int(math.ceil(length / step_min)) + 3
-            out_s, out_z, out_brk = np.empty(cap), np.empty(cap), np.zeros(cap, np.bool_)
             start, dirn = (b, -1.0) if backwards else (a, 1.0)
-            n, c, ns, nb, g, f = _march(fld, start, length, v, dirn, params.lambda_max_mm, params.tol_mm,
-                                        params.width_mm, lip, step_min, out_s, out_z, out_brk)
+            pts, brk, c = walker.walk(fld, start, b - a, v, dirn)
             cmin = min(cmin, c)
-            splits, breaks, gmax, fmax = splits + ns, breaks + nb, max(gmax, g), max(fmax, f)
-            x, y = frame.to_xy(start + dirn * out_s[:n], np.full(n, v))
-            pts = np.column_stack((x, y, out_z[:n]))
-            for r in _runs(pts, out_brk[:n]):
-                runs.append(r)
-                run_v.append(v)
-                run_line.append(line)
+            runs += [(r, v, line, "raster") for r in _runs(pts, brk)]
         line += 1
         if v >= v_max - 1e-9:
             break
@@ -390,20 +445,22 @@ def plan(surface, nozzle: Nozzle | None = None, params: PlanParams | None = None
     if not runs:
         raise SurfaceError("no pass crosses the part: nothing to print")
 
+    rate = filament_per_mm(nls.nozzle, params.width_mm, extrusion)
     passes, e = [], 0.0
-    for r, pv, pl in zip(runs, run_v, run_line, strict=True):
+    for r, pv, pl, kind in runs:
         ev = extruder_positions(r, rate, e)
-        passes.append(Pass(r, ev, float(pv), int(pl)))
+        passes.append(Pass(r, ev, float(pv), int(pl), kind))
         e = float(ev[-1])
     safe_z = float(np.nanmax(nls.z_nl)) + params.clearance_mm
     travels = [approach(passes[0].points[0], safe_z)]
     for p, q in zip(passes[:-1], passes[1:], strict=True):
-        travels.append(travel_between(fld, lip, p.points[-1], q.points[0], params.clearance_mm))
+        travels.append(travel_between(fld, walker.lip, p.points[-1], q.points[0], params.clearance_mm))
     travels.append(lift_off(passes[-1].points[-1], safe_z))
     return Toolpath(
         passes=tuple(passes), travels=tuple(travels), params=params, extrusion=extrusion,
-        origin_mm=zm.origin_mm, safe_z_mm=safe_z, max_gouge_mm=float(gmax), max_float_mm=float(fmax),
-        printable=bool(report.printable), unreachable_fraction=float(report.unreachable_fraction),
-        n_lines=line, n_splits=int(splits), n_breaks=int(breaks),
+        origin_mm=zm.origin_mm, safe_z_mm=safe_z, max_gouge_mm=float(walker.gouge),
+        max_float_mm=float(walker.float), printable=bool(report.printable),
+        unreachable_fraction=float(report.unreachable_fraction), n_lines=line, n_perimeters=len(loops),
+        n_splits=int(walker.splits), n_breaks=int(walker.breaks),
         min_pick_spacing_mm=float(min_dv) if math.isfinite(min_dv) else 0.0,
     )

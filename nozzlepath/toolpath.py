@@ -86,6 +86,9 @@ class PlanParams:
         Plan on the NL-surface even where the nozzle cannot reach the design (still collision-free).
     clearance_mm : float
         Height (>= 0) added above everything a travel passes.
+    perimeters : bool
+        Print the part's boundary loops first, so every reachable point of the part lies within
+        w/2 of an extruding line (pass ends alone leave the edges between them uncovered).
     """
 
     width_mm: float = 0.45
@@ -96,6 +99,7 @@ class PlanParams:
     pick_schedule_mm: tuple | None = None
     allow_unprintable: bool = False
     clearance_mm: float = 1.0
+    perimeters: bool = True
 
     def __post_init__(self):
         s = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
@@ -109,13 +113,16 @@ class PlanParams:
         if not isinstance(self.allow_unprintable, (bool, np.bool_)):
             raise ParameterError(f"allow_unprintable must be True or False, got {self.allow_unprintable!r}")
         s("allow_unprintable", bool(self.allow_unprintable))
+        if not isinstance(self.perimeters, (bool, np.bool_)):
+            raise ParameterError(f"perimeters must be True or False, got {self.perimeters!r}")
+        s("perimeters", bool(self.perimeters))
         s("clearance_mm", _number("clearance_mm", self.clearance_mm, low=0.0))
 
     def pick_cap_mm(self, v_mm: float) -> float:
         """Largest pick spacing the schedule allows at pick coordinate ``v_mm`` (inf without a schedule)."""
         cap = math.inf
         for v_from, spacing in self.pick_schedule_mm or ():
-            if v_mm >= v_from:
+            if v_mm >= v_from - 1e-9:  # float sums of spacings land a hair short of a round v_from
                 cap = spacing
         return cap
 
@@ -202,17 +209,19 @@ def _readonly(a) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Pass:
-    """One continuous extruding run along a raster line.
+    """One continuous extruding run along a raster line or a perimeter.
 
     ``points`` : (n, 3) float64, mm: NL-points (x, y, z) in the design grid's XY, n >= 2.
     ``e`` : (n,) float64, mm of filament: absolute extruder position at each point (eq. 1).
-    ``v_mm`` : pick coordinate of its raster line; ``line_index`` : which raster line (0 = first).
+    ``v_mm`` : pick coordinate of its raster line (NaN for a perimeter); ``line_index`` : which
+    raster line (0 = first; perimeters -1, -2, ...); ``kind`` : "raster" or "perimeter".
     """
 
     points: np.ndarray
     e: np.ndarray
     v_mm: float
     line_index: int
+    kind: str = "raster"
 
     def __post_init__(self):
         pts, e = _readonly(self.points), _readonly(self.e)
@@ -252,6 +261,7 @@ class Toolpath:
     printable: bool
     unreachable_fraction: float
     n_lines: int
+    n_perimeters: int
     n_splits: int
     n_breaks: int
     min_pick_spacing_mm: float
@@ -294,6 +304,7 @@ class Toolpath:
         return {
             "n_passes": self.n_passes,
             "n_lines": self.n_lines,
+            "n_perimeters": self.n_perimeters,
             "n_points": self.n_points,
             "n_splits": self.n_splits,
             "n_breaks": self.n_breaks,
@@ -314,6 +325,7 @@ class Toolpath:
             "angle_deg": p.angle_deg,
             "pattern": p.pattern,
             "clearance_mm": p.clearance_mm,
+            "perimeters": p.perimeters,
             "extrusion_model": self.extrusion.model,
             "flow": self.extrusion.flow,
         }

@@ -223,3 +223,29 @@ def test_scipy_grey_dilation_agrees_with_a_symmetric_cone(shared):
     inside = np.hypot(di, dj) <= noz.cone_radius_mm / h
     ref = grey_dilation(z, footprint=inside, structure=np.where(inside, -t, 0.0), mode="constant", cval=-np.inf)
     assert np.allclose(inverse_tool_offset(ZMap(z, h), noz), ref, atol=1e-12)
+
+
+@settings(max_examples=40, deadline=None)
+@given(noz=nozzles, seed=st.integers(0, 2**31), amp=st.floats(0.0, 3.0), holes=st.booleans())
+def test_smooth_surfaces_equal_brute_force(noz, seed, amp, holes):
+    # smooth, gently sloped surfaces take the certified fast path for most nodes
+    rng = np.random.default_rng(seed)
+    y, x = np.mgrid[0:24, 0:28] * 0.1
+    kx, ky, px = rng.uniform(0.1, 2.0, 3)
+    z = amp * np.sin(kx * x + px) * np.cos(ky * y) + rng.uniform(-0.5, 0.5) * x
+    if holes:
+        z[5:9, 3:12] = np.nan
+    got = inverse_tool_offset(ZMap(z, 0.1), noz)
+    ref = brute_ito(z, 0.1, noz)
+    assert np.array_equal(np.isnan(got), np.isnan(ref))
+    assert np.nanmax(np.abs(got - ref)) <= 1e-9
+
+
+def test_certificate_takes_smooth_nodes_and_rejects_reachable_gaps():
+    from nozzlepath.cspace import _certify
+
+    y, x = np.mgrid[0:60, 0:60] * 0.1
+    smooth = ZMap(0.3 * x + 0.2 * y)
+    assert _certify(smooth.z, Nozzle(), 0.1).all()
+    steep = 1.5 * x  # steeper than the cone: every node but the top edge is lifted
+    assert not _certify(steep, Nozzle(), 0.1)[:, :-20].any()

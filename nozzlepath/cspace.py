@@ -255,7 +255,8 @@ def _certify(z: np.ndarray, nozzle: Nozzle, h: float) -> np.ndarray:
     {(1, 0), (0, 1), (1/sqrt2, 1/sqrt2)}, so T >= min(cot * (a|dx| + b|dy| - r_tip), cone_h) and a
     sliding-window maximum of the correspondingly tilted surface bounds every sample's
     S(p) - T(p - q) there (inside the cone the cap is never reached, as a|dx| + b|dy| <= r). The
-    shoulder's and block's flat heights are bounded by window maxima of S itself. Where all bounds stay at or below S(q), z_NL(q) = S(q) exactly.
+    shoulder's and block's flat heights are bounded by window maxima of S itself. Where all bounds
+    stay at or below S(q), z_NL(q) = S(q) exactly.
     """
     base = np.where(np.isfinite(z), z, -np.inf)
     c = nozzle.cone_slope * h

@@ -1,0 +1,356 @@
+"""The NL-surface geometry the tuner's constraints need, measured per band of the part across the pick direction.
+
+The raster frame at feed angle theta: ``u`` along the feed ``(cos theta, sin theta)``, ``v`` along the
+pick ``(-sin theta, cos theta)``. The part's v-range (from the first pass at its lowest v) is cut into
+``n_bands`` equal bands; the passes run along u, so each band holds whole passes. Per band this module
+measures, on pass-parallel sample lines through the NL-surface:
+
+* the inclination across the passes, tan(alpha_p) = |dz/dv| (largest in the band, for the cos rule,
+  and its ``SCALLOP_PERCENTILE``-th percentile, for the scallop model);
+* the curvature across the passes, kappa_p = |z_vv| / (1 + z_v^2)^1.5 (its ``SCALLOP_PERCENTILE``-th
+  percentile in the band);
+* the curvature along the passes, kappa_f = |z_uu| / (1 + z_u^2)^1.5, split into what the planner's
+  circle fit sees (its mean over the fit's window) as a histogram of arc length (``n_bins`` groups of
+  equal arc length, each represented by its largest curvature), and what it cannot see (the excess
+  over that mean: features narrower than the window), whose largest value bounds lambda_max;
+* the arc length of the NL-surface along u per unit of pick width, and the number of material runs a
+  pass crosses (each run is one NL-line, with one more NL-point than steps).
+
+Derivatives are central differences of the grid ITO (second derivatives over +-2 nodes), interpolated
+bilinearly to the sample points; where a derivative needs a node outside the part it is left out of the
+maxima (the part's edge row). The Z-map has no feature narrower than about two nodes, so these are the
+finest curvatures the NL-surface can hold.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from nozzlepath.cspace import NLSurface, bilinear
+from nozzlepath.errors import ParameterError
+from nozzlepath.planner import RasterFrame, perimeter_loops, raster_frame
+
+#: Sample lines per band are at most this far apart across the passes, in grid spacings.
+LINE_SPACING_NODES = 1.0
+#: Samples along a line are this far apart, in grid spacings.
+SAMPLE_SPACING_NODES = 0.5
+#: Curvatures below this (1/mm) count as flat; keeps every GP parameter positive.
+FLAT_CURVATURE_PER_MM = 1e-9
+#: Slopes below this count as level; keeps every GP parameter positive.
+LEVEL_SLOPE = 1e-9
+#: Curvature radii below this many grid spacings are kinks (C1 breaks at the grid's resolution: the cone's
+#: foot at a wall, a crease): no step length follows them, the planner's line check breaks its steps there,
+#: and they do not bound lambda_max.
+KINK_RADIUS_NODES = 2.0
+#: The scallop model takes each band's cross-slope and cross-curvature at this percentile of its samples:
+#: the simulator's scallop is a median over the part, and a band's steepest tenth is where its cusps peak.
+SCALLOP_PERCENTILE = 90.0
+
+
+@dataclass(frozen=True)
+class SurfaceDerivatives:
+    """Grid derivatives of the NL-surface, computed once and reused for every raster angle.
+
+    All arrays (ny, nx) float64 on the Z-map's nodes; NaN where a stencil leaves the part.
+    ``zx, zy`` dimensionless slopes; ``zxx, zxy, zyy`` 1/mm.
+    """
+
+    nls: NLSurface
+    part: np.ndarray
+    zx: np.ndarray
+    zy: np.ndarray
+    zxx: np.ndarray
+    zxy: np.ndarray
+    zyy: np.ndarray
+
+
+def surface_derivatives(nls: NLSurface) -> SurfaceDerivatives:
+    """Slopes and second derivatives of ``nls.z_nl`` (central differences), NaN outside the part.
+
+    The part is where the design has material and the NL-surface is defined.
+    """
+    zm = nls.zmap
+    h = zm.spacing_mm
+    part = zm.mask & np.isfinite(nls.z_nl)
+    z = np.where(part, nls.z_nl, np.nan)
+    zy, zx = np.gradient(z, h)
+    zyy, zyx = np.gradient(zy, h)
+    zxy, zxx = np.gradient(zx, h)
+    return SurfaceDerivatives(nls, part, zx, zy, zxx, 0.5 * (zxy + zyx), zyy)
+
+
+@dataclass(frozen=True)
+class LineSamples:
+    """Samples along pass-parallel lines (one row per line), in the raster frame.
+
+    ``v_mm`` (n_lines,) pick coordinate of each line relative to the first pass; the (n_lines, n_u)
+    arrays: ``inside`` (on the part), ``ds_mm`` (arc length of the NL-surface each sample stands for,
+    0 outside), ``tan_pick``, ``kappa_feed``, ``kappa_pick`` (NaN where unmeasured). ``runs``
+    (n_lines,) material runs per line.
+    """
+
+    v_mm: np.ndarray
+    inside: np.ndarray
+    ds_mm: np.ndarray
+    tan_pick: np.ndarray
+    kappa_feed: np.ndarray
+    kappa_pick: np.ndarray
+    runs: np.ndarray
+
+
+def sample_lines(deriv: SurfaceDerivatives, frame: RasterFrame, v_mm, u_max_mm: float) -> LineSamples:
+    """Sample the NL-surface geometry along lines of constant v in the planner's raster frame.
+
+    Parameters
+    ----------
+    deriv : SurfaceDerivatives
+    frame : RasterFrame
+        From ``nozzlepath.planner.raster_frame``: the part spans u in [0, u_max], v in [0, v_max].
+    v_mm : (n_lines,) float, mm
+        Pick coordinates of the lines (0 = the first pass).
+    u_max_mm : float, mm
+        Length of the part along the feed.
+    """
+    zm = deriv.nls.zmap
+    du = SAMPLE_SPACING_NODES * zm.spacing_mm
+    n_u = max(int(math.ceil(u_max_mm / du)) + 1, 2)
+    u = du * np.arange(n_u)
+    v = np.asarray(v_mm, dtype=float)
+    uu, vv = np.meshgrid(u, v)
+    x, y = frame.to_xy(uu, vv)
+    # The planner's material test: the design's bilinear interpolation exists (all four nodes finite).
+    inside = np.isfinite(bilinear(zm.z, zm, x, y))
+    c, s = math.cos(math.radians(frame.angle_deg)), math.sin(math.radians(frame.angle_deg))
+
+    def at(grid):
+        return np.where(inside, bilinear(grid, zm, x, y), np.nan)
+
+    zx, zy, zxx, zxy, zyy = at(deriv.zx), at(deriv.zy), at(deriv.zxx), at(deriv.zxy), at(deriv.zyy)
+    z_u = zx * c + zy * s
+    z_v = -zx * s + zy * c
+    z_uu = c * c * zxx + 2 * c * s * zxy + s * s * zyy
+    z_vv = s * s * zxx - 2 * c * s * zxy + c * c * zyy
+    slope_u = np.nan_to_num(z_u, nan=0.0)
+    ds = np.where(inside, du * np.sqrt(1.0 + slope_u**2), 0.0)
+    starts = inside[:, 1:] & ~inside[:, :-1]
+    runs = starts.sum(axis=1) + inside[:, 0]
+    return LineSamples(
+        v_mm=v,
+        inside=inside,
+        ds_mm=ds,
+        tan_pick=np.abs(z_v),
+        kappa_feed=np.abs(z_uu) / (1.0 + z_u**2) ** 1.5,
+        kappa_pick=np.abs(z_vv) / (1.0 + z_v**2) ** 1.5,
+        runs=runs.astype(float),
+    )
+
+
+def fit_curvature(kappa, inside, window_samples: int) -> tuple[np.ndarray, np.ndarray]:
+    """Split feed curvature into what the planner's circle fit sees and what it cannot see (1/mm, >= 0).
+
+    The planner fits its feed-forward circle through three probes spanning lambda_max, so it sees the
+    curvature averaged over that window (``seen``: the centred moving mean over ``window_samples``
+    samples on the part) and steps by it; what stands out of the average (a bump narrower than the
+    window, ``unseen = max(kappa - seen, 0)``) it misses. Per row of ``kappa`` (n_lines, n_u) over
+    the samples ``inside``; unmeasured samples count as flat; both are 0 off the part.
+    """
+    k = np.where(inside & np.isfinite(kappa), kappa, 0.0)
+    n = max(int(window_samples), 1)
+    pad = n // 2
+    kp = np.pad(k, ((0, 0), (pad + 1, pad)))
+    ip = np.pad(inside.astype(float), ((0, 0), (pad + 1, pad)))
+    ck, ci = np.cumsum(kp, axis=1), np.cumsum(ip, axis=1)
+    width = 2 * pad + 1
+    total = ck[:, width:] - ck[:, :-width]
+    count = ci[:, width:] - ci[:, :-width]
+    seen = np.where(inside, total / np.maximum(count, 1.0), 0.0)
+    return seen, np.where(inside, np.maximum(k - seen, 0.0), 0.0)
+
+
+@dataclass(frozen=True)
+class BandGeometry:
+    """Per-band geometry at one raster angle (arrays over bands b and curvature bins k).
+
+    Attributes
+    ----------
+    angle_deg : float
+        Feed direction, degrees from +x.
+    v_from_mm : (n_bands,) float, mm
+        Start of each band across the passes, from the first pass (v = 0 of the planner's frame).
+    width_mm : (n_bands,) float, mm
+        Band width across the passes (all equal).
+    arc_mm : (n_bands, n_bins) float, mm
+        Mean arc length of the NL-surface along a pass, per curvature bin.
+    kappa_feed : (n_bands, n_bins) float, 1/mm
+        Largest feed curvature the circle fit sees (:func:`fit_curvature`) in each bin.
+    kappa_unseen : (n_bands,) float, 1/mm
+        Largest feed curvature the planner's circle fit cannot see (:func:`fit_curvature`), kinks left out.
+    runs : (n_bands,) float
+        Mean number of material runs (NL-lines) a pass in the band crosses.
+    tan_pick : (n_bands,) float
+        Largest tan(alpha_p) in the band.
+    tan_pick_scallop : (n_bands,) float
+        tan(alpha_p) at the band's ``SCALLOP_PERCENTILE``-th percentile.
+    kappa_pick : (n_bands,) float, 1/mm
+        Pick curvature at the band's ``SCALLOP_PERCENTILE``-th percentile.
+    has_part : (n_bands,) bool
+        Whether any sample line of the band crosses the part.
+    u_max_mm, v_max_mm : float, mm
+        The part spans [0, u_max] x [0, v_max] in the planner's raster frame.
+    """
+
+    angle_deg: float
+    v_from_mm: np.ndarray
+    width_mm: np.ndarray
+    arc_mm: np.ndarray
+    kappa_feed: np.ndarray
+    kappa_unseen: np.ndarray
+    runs: np.ndarray
+    tan_pick: np.ndarray
+    tan_pick_scallop: np.ndarray
+    kappa_pick: np.ndarray
+    has_part: np.ndarray
+    u_max_mm: float
+    v_max_mm: float
+
+    @property
+    def n_bands(self) -> int:
+        return int(self.v_from_mm.shape[0])
+
+
+def _nanmax(a, floor):
+    a = np.where(np.isfinite(a), a, -np.inf)
+    return max(float(np.max(a, initial=-np.inf)), floor)
+
+
+def _percentile(a, inside, floor):
+    a = a[inside & np.isfinite(a)]
+    return max(float(np.percentile(a, SCALLOP_PERCENTILE)), floor) if a.size else floor
+
+
+def _arc_bins(ds, kappa, n_bins):
+    """Split one band's samples into ``n_bins`` groups of equal arc length, ordered by curvature.
+
+    Returns (arc per bin, largest curvature per bin) in mm and 1/mm; unmeasured curvature counts as flat.
+    """
+    k = np.where(np.isfinite(kappa), kappa, 0.0).ravel()
+    w = ds.ravel()
+    keep = w > 0
+    k, w = k[keep], w[keep]
+    arc = np.zeros(n_bins)
+    kap = np.full(n_bins, FLAT_CURVATURE_PER_MM)
+    if w.size == 0:
+        return arc, kap
+    order = np.argsort(k, kind="stable")
+    k, w = k[order], w[order]
+    cum = np.cumsum(w)
+    # Bin b holds the samples whose cumulative arc lies in (b, b + 1] * total / n_bins.
+    bin_of = np.minimum((cum / cum[-1] * n_bins - 1e-12).astype(int), n_bins - 1)
+    arc = np.bincount(bin_of, weights=w, minlength=n_bins)
+    last = np.full(n_bins, -1)
+    np.maximum.at(last, bin_of, np.arange(k.size))
+    kap = np.where(last >= 0, np.maximum(k[np.maximum(last, 0)], FLAT_CURVATURE_PER_MM), FLAT_CURVATURE_PER_MM)
+    return arc, kap
+
+
+def measure_bands(deriv: SurfaceDerivatives, angle_deg: float, n_bands: int, n_bins: int,
+                  fit_window_mm: float) -> BandGeometry:
+    """Measure the per-band geometry of the NL-surface for passes along ``angle_deg``.
+
+    Parameters
+    ----------
+    deriv : SurfaceDerivatives
+        From :func:`surface_derivatives`.
+    angle_deg : float
+        Feed direction, degrees from +x.
+    n_bands : int
+        Number of equal bands across the passes, >= 1.
+    n_bins : int
+        Curvature bins per band for the step-length histogram, >= 1.
+    fit_window_mm : float, mm
+        Span of the planner's circle fit (its largest: the lambda_max cap), for the unseen curvature.
+    """
+    if int(n_bands) != n_bands or n_bands < 1:
+        raise ParameterError(f"number of bands must be a whole number >= 1, got {n_bands!r}")
+    if int(n_bins) != n_bins or n_bins < 1:
+        raise ParameterError(f"number of curvature bins must be a whole number >= 1, got {n_bins!r}")
+    n_bands, n_bins = int(n_bands), int(n_bins)
+    zm = deriv.nls.zmap
+    h = zm.spacing_mm
+    frame, u_max, v_max = raster_frame(zm, angle_deg)
+    band_w = max(v_max, h) / n_bands
+    per_band = max(int(math.ceil(band_w / (LINE_SPACING_NODES * h))), 2)
+    # Lines at the midpoints of per_band equal slices of each band.
+    offsets = (np.arange(per_band) + 0.5) / per_band * band_w
+    v_lines = (np.arange(n_bands)[:, None] * band_w + offsets[None, :]).ravel()
+    samples = sample_lines(deriv, frame, v_lines, u_max)
+    window = int(round(fit_window_mm / (SAMPLE_SPACING_NODES * h)))
+    seen, unseen = fit_curvature(samples.kappa_feed, samples.inside, window)
+    unseen = np.where(samples.kappa_feed * KINK_RADIUS_NODES * h < 1.0, unseen, 0.0)
+    arc = np.zeros((n_bands, n_bins))
+    kap_f = np.full((n_bands, n_bins), FLAT_CURVATURE_PER_MM)
+    kap_u, runs = np.full(n_bands, FLAT_CURVATURE_PER_MM), np.zeros(n_bands)
+    tan_p, tan_q = np.full(n_bands, LEVEL_SLOPE), np.full(n_bands, LEVEL_SLOPE)
+    kap_p = np.full(n_bands, FLAT_CURVATURE_PER_MM)
+    has = np.zeros(n_bands, dtype=bool)
+    for b in range(n_bands):
+        rows = slice(b * per_band, (b + 1) * per_band)
+        has[b] = bool(samples.inside[rows].any())
+        a, k = _arc_bins(samples.ds_mm[rows], seen[rows], n_bins)
+        arc[b], kap_f[b] = a / per_band, k
+        kap_u[b] = _nanmax(unseen[rows], FLAT_CURVATURE_PER_MM)
+        runs[b] = samples.runs[rows].mean()
+        inside = samples.inside[rows]
+        tan_p[b] = _nanmax(samples.tan_pick[rows], LEVEL_SLOPE)
+        tan_q[b] = _percentile(samples.tan_pick[rows], inside, LEVEL_SLOPE)
+        kap_p[b] = _percentile(samples.kappa_pick[rows], inside, FLAT_CURVATURE_PER_MM)
+    return BandGeometry(
+        angle_deg=float(angle_deg),
+        v_from_mm=np.arange(n_bands) * band_w,
+        width_mm=np.full(n_bands, band_w),
+        arc_mm=arc,
+        kappa_feed=kap_f,
+        kappa_unseen=kap_u,
+        runs=runs,
+        tan_pick=tan_p,
+        tan_pick_scallop=tan_q,
+        kappa_pick=kap_p,
+        has_part=has,
+        u_max_mm=float(u_max),
+        v_max_mm=float(v_max),
+    )
+
+
+@dataclass(frozen=True)
+class PerimeterGeometry:
+    """The part's boundary loops as the planner prints them (its perimeters), independent of the angle.
+
+    ``edge_arc_mm`` (n_edges,) 3-D length of the NL-surface along each straight edge (mm); ``loops``
+    the number of closed loops. The planner walks each edge with the step rule, so a loop has
+    ``sum of its edges' steps + 1`` NL-points.
+    """
+
+    edge_arc_mm: np.ndarray
+    loops: int
+
+    @property
+    def arc_mm(self) -> float:
+        return float(self.edge_arc_mm.sum())
+
+
+def perimeter_geometry(nls: NLSurface) -> PerimeterGeometry:
+    """Arc lengths of the NL-surface along the planner's perimeter loops (``nozzlepath.planner.perimeter_loops``)."""
+    h = nls.zmap.spacing_mm
+    arcs = []
+    loops = perimeter_loops(nls.zmap)
+    for loop in loops:
+        for a, b in zip(loop[:-1], loop[1:], strict=True):
+            n = max(int(math.ceil(np.hypot(*(b - a)) / (SAMPLE_SPACING_NODES * h))), 1)
+            f = np.linspace(0.0, 1.0, n + 1)
+            x, y = a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])
+            z = np.nan_to_num(nls.height_at(x, y), nan=0.0)
+            arcs.append(float(np.sum(np.sqrt(np.diff(x) ** 2 + np.diff(y) ** 2 + np.diff(z) ** 2))))
+    return PerimeterGeometry(np.array(arcs, dtype=float), len(loops))

@@ -1,0 +1,475 @@
+"""``python -m optim.tune surface.npy``: choose the pick spacing per band and lambda_max for a surface.
+
+Pipeline: surface and nozzle (the ``nozzlepath`` flags) -> NL-surface -> printability (exit 3 unless
+``--allow-unprintable``) -> per-band geometry at each candidate raster angle (:mod:`optim.geometry`)
+-> the GP (:mod:`optim.model`), compiled once, re-solved per angle -> the cheapest feasible angle ->
+the predicted planner output (:mod:`optim.predict`) -> a table, ``--json``, and with ``--plan`` the
+real planner's G-code and the check of prediction and tolerances (:mod:`optim.verify`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from nozzlepath.bead import bead_height_mm
+from nozzlepath.cspace import NLSurface
+from nozzlepath.errors import ParameterError
+from nozzlepath.extrusion import filament_per_mm
+from nozzlepath.toolpath import ExtrusionParams, MachineParams, PlanParams
+
+from .geometry import BandGeometry, PerimeterGeometry, measure_bands, perimeter_geometry, surface_derivatives
+from .model import CONSTRAINT_GROUPS, InfeasibleError, ModelData, ModelSolution, TuneModel, min_step_mm
+from .predict import Prediction, predict
+from .scallop import cusp_mm, max_spacing_for_scallop
+
+DEFAULT_SCALLOP_MM = 0.1
+DEFAULT_ANGLE_STEP_DEG = 15.0
+
+
+def _number(name, value, *, low=None, low_open=False, integer=False):
+    """``value`` as a float (or int); ParameterError naming the option and its valid range otherwise."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ParameterError(f"{name} must be finite, got {value!r}")
+    if integer and v != int(v):
+        raise ParameterError(f"{name} must be a whole number, got {value!r}")
+    if low is not None and (v <= low if low_open else v < low):
+        raise ParameterError(f"{name} must be {'>' if low_open else '>='} {low}, got {value!r}")
+    return int(v) if integer else v
+
+
+@dataclass(frozen=True)
+class TuneParams:
+    """What the tuner must meet and may choose (mm, mm/min, degrees).
+
+    Parameters
+    ----------
+    width_mm : float
+        Path (bead) width w, > 0; the spacing's cap is w * cos(alpha_p).
+    tol_mm : float
+        Chord tolerance (the planner's tol), > 0.
+    scallop_mm : float
+        Largest predicted cusp between neighbouring beads, > 0.
+    min_spacing_mm : float or None
+        Smallest pick spacing, > 0; None: half the width.
+    lambda_cap_mm : float
+        Largest lambda_max the tuner may choose, > 0; also the span of the planner's circle fit
+        used for the curvature it cannot see.
+    feed_mm_min, travel_feed_mm_min : float
+        Print and travel feeds, > 0 (the planner's G-code feeds).
+    max_segments_per_s : float
+        Segments per second the controller plans, > 0: every step >= feed / this.
+    max_spacing_ratio : float
+        Largest ratio of neighbouring bands' spacings, >= 1.
+    n_bands, n_bins : int
+        Bands across the passes and curvature bins per band, >= 1.
+    pass_weight : float
+        Cost of one pass in NL-points (its travel), >= 0.
+    angle_deg : float or None
+        Feed direction; None: every ``angle_step_deg`` in [0, 180), the cheapest feasible.
+    angle_step_deg : float
+        Step of the candidate angles, in (0, 180].
+    bead_height_mm : float or None
+        Bead height for the scallop model, > 0; None: from the planner's extrusion (paper eq. 2) as the
+        simulator infers it (the extruded cross-section at the bead width).
+    clearance_mm : float
+        The planner's travel clearance (for the print-time estimate), >= 0.
+    perimeters : bool
+        Whether the planner prints the part's boundary loops first (its default).
+    """
+
+    width_mm: float = 0.45
+    tol_mm: float = 0.01
+    scallop_mm: float = DEFAULT_SCALLOP_MM
+    min_spacing_mm: float | None = None
+    lambda_cap_mm: float = 2.0
+    feed_mm_min: float = 1200.0
+    travel_feed_mm_min: float = 6000.0
+    max_segments_per_s: float = 200.0
+    max_spacing_ratio: float = 1.25
+    n_bands: int = 8
+    n_bins: int = 6
+    pass_weight: float = 10.0
+    angle_deg: float | None = 0.0
+    angle_step_deg: float = DEFAULT_ANGLE_STEP_DEG
+    bead_height_mm: float | None = None
+    clearance_mm: float = 1.0
+    perimeters: bool = True
+
+    def __post_init__(self):
+        s = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
+        for name in ("width_mm", "tol_mm", "scallop_mm", "lambda_cap_mm", "feed_mm_min", "travel_feed_mm_min",
+                     "max_segments_per_s"):
+            s(name, _number(name, getattr(self, name), low=0.0, low_open=True))
+        for name in ("min_spacing_mm", "bead_height_mm"):
+            if getattr(self, name) is not None:
+                s(name, _number(name, getattr(self, name), low=0.0, low_open=True))
+        if self.min_spacing_mm is None:
+            s("min_spacing_mm", self.width_mm / 2.0)
+        if self.min_spacing_mm > self.width_mm:
+            raise ParameterError(f"min_spacing_mm must be <= width_mm = {self.width_mm}, got {self.min_spacing_mm}")
+        s("max_spacing_ratio", _number("max_spacing_ratio", self.max_spacing_ratio, low=1.0))
+        s("n_bands", _number("n_bands", self.n_bands, low=1, integer=True))
+        s("n_bins", _number("n_bins", self.n_bins, low=1, integer=True))
+        s("pass_weight", _number("pass_weight", self.pass_weight, low=0.0))
+        if self.angle_deg is not None:
+            s("angle_deg", _number("angle_deg", self.angle_deg))
+        step = _number("angle_step_deg", self.angle_step_deg, low=0.0, low_open=True)
+        if step > 180.0:
+            raise ParameterError(f"angle_step_deg must be in (0, 180], got {step}")
+        s("angle_step_deg", step)
+        s("clearance_mm", _number("clearance_mm", self.clearance_mm, low=0.0))
+        if not isinstance(self.perimeters, (bool, np.bool_)):
+            raise ParameterError(f"perimeters must be True or False, got {self.perimeters!r}")
+        s("perimeters", bool(self.perimeters))
+
+    def candidate_angles(self) -> np.ndarray:
+        """The raster angles to evaluate (degrees): the fixed one, or every step in [0, 180)."""
+        if self.angle_deg is not None:
+            return np.array([self.angle_deg])
+        return np.arange(0.0, 180.0 - 1e-9, self.angle_step_deg)
+
+    def machine(self) -> MachineParams:
+        return MachineParams(feed_mm_min=self.feed_mm_min, travel_feed_mm_min=self.travel_feed_mm_min)
+
+
+def default_bead_height_mm(nls: NLSurface, width_mm: float) -> float:
+    """Bead height (mm) the simulator infers from the planner's default extrusion (paper eq. 2) at ``width_mm``."""
+    df = nls.nozzle.filament_diameter_mm
+    area = filament_per_mm(nls.nozzle, width_mm, ExtrusionParams()) * math.pi * df * df / 4.0
+    return float(bead_height_mm(area, width_mm))
+
+
+def model_data(geom: BandGeometry, perim: PerimeterGeometry, params: TuneParams, bead_h_mm: float) -> ModelData:
+    """The GP's numbers for one raster angle."""
+    cos_p = np.cos(np.arctan(geom.tan_pick))
+    return ModelData(
+        band_width_mm=geom.width_mm,
+        arc_mm=geom.arc_mm,
+        kappa_feed=geom.kappa_feed,
+        kappa_unseen=geom.kappa_unseen,
+        runs=geom.runs,
+        perimeter_arc_mm=perim.arc_mm if params.perimeters else 0.0,
+        has_part=geom.has_part,
+        coverage_mm=params.width_mm * cos_p,
+        scallop_spacing_mm=max_spacing_for_scallop(params.scallop_mm, params.width_mm, bead_h_mm,
+                                                   geom.tan_pick_scallop, geom.kappa_pick),
+        min_spacing_mm=params.min_spacing_mm,
+        lambda_cap_mm=params.lambda_cap_mm,
+        min_step_mm=min_step_mm(params.feed_mm_min, params.max_segments_per_s),
+        tol_mm=params.tol_mm,
+        max_ratio=params.max_spacing_ratio,
+        pass_weight=params.pass_weight,
+    )
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One evaluated raster angle: its GP objective, or the constraint that made it infeasible."""
+
+    angle_deg: float
+    objective: float | None
+    infeasible: str | None
+    message: str | None
+
+
+@dataclass(frozen=True)
+class TuneResult:
+    """The tuner's choice for one surface, with the model's view of it.
+
+    ``solution`` is the GP optimum at ``angle_deg``; ``prediction`` the planner output predicted for it;
+    ``scallop_pred_mm`` (n_bands,) the scallop model at the chosen spacings.
+    """
+
+    params: TuneParams
+    angle_deg: float
+    geometry: BandGeometry
+    solution: ModelSolution
+    prediction: Prediction
+    candidates: tuple
+    bead_height_mm: float
+    scallop_pred_mm: np.ndarray
+    solve_time_s: float
+    wall_time_s: float
+
+    @property
+    def lambda_max_mm(self) -> float:
+        return self.solution.lambda_max_mm
+
+    @property
+    def pick_schedule_mm(self) -> tuple:
+        """((v_from_mm, spacing_mm), ...) per band, for ``PlanParams.pick_schedule_mm``."""
+        return tuple((float(v), float(s)) for v, s in zip(self.geometry.v_from_mm, self.solution.pick_spacing_mm,
+                                                                   strict=True))
+
+    def plan_params(self, **changes) -> PlanParams:
+        """The planner's parameters with the chosen angle, lambda_max and pick schedule."""
+        p = self.params
+        values = dict(width_mm=p.width_mm, lambda_max_mm=self.lambda_max_mm, tol_mm=p.tol_mm,
+                      angle_deg=self.angle_deg, pick_schedule_mm=self.pick_schedule_mm, clearance_mm=p.clearance_mm,
+                      perimeters=p.perimeters)
+        values.update(changes)
+        return PlanParams(**values)
+
+    def to_dict(self) -> dict:
+        """The ``--json`` keys (README, section tune)."""
+        g, sol, p = self.geometry, self.solution, self.params
+        bands = []
+        for b in range(g.n_bands):
+            bands.append({
+                "v_from_mm": float(g.v_from_mm[b]),
+                "v_to_mm": float(g.v_from_mm[b] + g.width_mm[b]),
+                "spacing_mm": float(sol.pick_spacing_mm[b]),
+                "has_part": bool(g.has_part[b]),
+                "tan_alpha_p_max": float(g.tan_pick[b]),
+                "tan_alpha_p_scallop": float(g.tan_pick_scallop[b]),
+                "kappa_pick_per_mm": float(g.kappa_pick[b]),
+                "kappa_feed_max_per_mm": float(g.kappa_feed[b].max()),
+                "kappa_unseen_per_mm": float(g.kappa_unseen[b]),
+                "scallop_pred_mm": float(self.scallop_pred_mm[b]),
+                "active": sorted(name for name, where in sol.active.items()
+                                 if name not in ("lambda_cap", "chord_unseen") and b in where),
+            })
+        pred = self.prediction
+        return {
+            "angle_deg": self.angle_deg,
+            "lambda_max_mm": self.lambda_max_mm,
+            "pick_schedule_mm": [list(pair) for pair in self.pick_schedule_mm],
+            "bands": bands,
+            "active_constraints": {k: v for k, v in sol.active.items()},
+            "objective": sol.objective,
+            "model_passes": sol.passes,
+            "model_nl_points": sol.nl_points,
+            "predicted_passes": pred.lines,
+            "predicted_runs": pred.runs,
+            "predicted_nl_points": pred.nl_points,
+            "predicted_extrude_length_mm": pred.extrude_length_mm,
+            "predicted_print_time_s": pred.print_time_s,
+            "bead_height_mm": self.bead_height_mm,
+            "candidates": [{"angle_deg": c.angle_deg, "objective": c.objective, "infeasible": c.infeasible}
+                           for c in self.candidates],
+            "solve_time_s": self.solve_time_s,
+            "wall_time_s": self.wall_time_s,
+            "status": sol.status,
+            "params": {
+                "width_mm": p.width_mm, "tol_mm": p.tol_mm, "scallop_mm": p.scallop_mm,
+                "min_spacing_mm": p.min_spacing_mm, "lambda_cap_mm": p.lambda_cap_mm, "feed_mm_min": p.feed_mm_min,
+                "max_segments_per_s": p.max_segments_per_s, "max_spacing_ratio": p.max_spacing_ratio,
+                "n_bands": p.n_bands, "n_bins": p.n_bins, "pass_weight": p.pass_weight,
+            },
+        }
+
+    def table(self) -> str:
+        """The readable report: chosen values per band, active constraints, predictions."""
+        sol = self.solution
+        lines = [
+            f"raster angle {self.angle_deg:g} deg, lambda_max {self.lambda_max_mm:.4f} mm, "
+            f"bead {self.params.width_mm:g} x {self.bead_height_mm:.3f} mm",
+            f"{'band':>4} {'v from':>8} {'v to':>8} {'spacing':>8} {'tan ap':>7} {'k_pick':>8} {'k_feed':>8} "
+            f"{'scallop':>8}  active",
+        ]
+        d = self.to_dict()
+        for b, band in enumerate(d["bands"]):
+            lines.append(
+                f"{b:>4} {band['v_from_mm']:>8.3f} {band['v_to_mm']:>8.3f} {band['spacing_mm']:>8.4f} "
+                f"{band['tan_alpha_p_max']:>7.4f} {band['kappa_pick_per_mm']:>8.5f} "
+                f"{band['kappa_feed_max_per_mm']:>8.5f} "
+                f"{band['scallop_pred_mm']:>8.4f}  {', '.join(band['active']) or '-'}"
+                + ("" if band["has_part"] else "  (no material)")
+            )
+        lam_active = [name for name in ("lambda_cap", "chord_unseen") if name in sol.active]
+        lines.append(f"lambda_max limited by: {', '.join(lam_active) or 'nothing (the chord rule sets the steps)'}")
+        lines.append(
+            f"predicted: {self.prediction.lines} passes, {self.prediction.runs} NL-lines, "
+            f"{self.prediction.nl_points} NL-points, print time {self.prediction.print_time_s:.0f} s "
+            f"(model: {sol.passes:.1f} passes, {sol.nl_points:.0f} NL-points, objective {sol.objective:.0f})"
+        )
+        feasible = [c for c in self.candidates if c.objective is not None]
+        if len(self.candidates) > 1:
+            lines.append("angles: " + ", ".join(
+                f"{c.angle_deg:g}:{c.objective:.0f}" if c.objective is not None else f"{c.angle_deg:g}:{c.infeasible}"
+                for c in self.candidates) + f" ({len(feasible)} feasible)")
+        lines.append(f"solve {1e3 * self.solve_time_s:.1f} ms over {len(self.candidates)} angle(s), "
+                     f"tune {self.wall_time_s:.2f} s in all")
+        return "\n".join(lines)
+
+
+def tune(nls: NLSurface, params: TuneParams | None = None) -> TuneResult:
+    """Choose the raster angle, lambda_max and pick spacing per band for ``nls``.
+
+    Raises
+    ------
+    InfeasibleError
+        No candidate angle meets every constraint; names the constraint (from the fixed angle, or the
+        angle that failed last among all).
+    """
+    t0 = time.perf_counter()
+    params = params or TuneParams()
+    bead_h = params.bead_height_mm or default_bead_height_mm(nls, params.width_mm)
+    if bead_h > params.width_mm:
+        raise ParameterError(f"bead height must be <= the width {params.width_mm} mm, got {bead_h} mm")
+    deriv = surface_derivatives(nls)
+    perim = perimeter_geometry(nls)
+    model = TuneModel(params.n_bands, params.n_bins)
+    candidates, best, solve_s = [], None, 0.0
+    last_error = None
+    for angle in params.candidate_angles():
+        geom = measure_bands(deriv, float(angle), params.n_bands, params.n_bins, params.lambda_cap_mm)
+        try:
+            sol = model.solve(model_data(geom, perim, params, bead_h))
+        except InfeasibleError as exc:
+            candidates.append(Candidate(float(angle), None, exc.constraint, str(exc)))
+            last_error = exc
+            continue
+        solve_s += sol.solve_time_s
+        candidates.append(Candidate(float(angle), sol.objective, None, None))
+        if best is None or sol.objective < best[1].objective - 1e-9:
+            best = (geom, sol)
+    if best is None:
+        if len(candidates) == 1:
+            raise last_error
+        raise InfeasibleError(
+            f"no raster angle meets the tolerances; at {candidates[-1].angle_deg:g} deg: {last_error}",
+            last_error.constraint,
+        )
+    geom, sol = best
+    result_angle = geom.angle_deg
+    schedule = tuple((float(v), float(s)) for v, s in zip(geom.v_from_mm, sol.pick_spacing_mm, strict=True))
+    plan_p = PlanParams(width_mm=params.width_mm, lambda_max_mm=sol.lambda_max_mm, tol_mm=params.tol_mm,
+                        angle_deg=result_angle, pick_schedule_mm=schedule, perimeters=params.perimeters)
+    pred = predict(deriv, perim, plan_p, feed_mm_min=params.feed_mm_min, travel_feed_mm_min=params.travel_feed_mm_min,
+                   lift_mm=params.clearance_mm)
+    scallop = cusp_mm(sol.pick_spacing_mm, params.width_mm, bead_h, geom.tan_pick_scallop, geom.kappa_pick)
+    return TuneResult(params, result_angle, geom, sol, pred, tuple(candidates), float(bead_h), scallop, solve_s,
+                      time.perf_counter() - t0)
+
+
+__all__ = ["CONSTRAINT_GROUPS", "TuneParams", "TuneResult", "tune", "main"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from nozzlepath.cli.common import add_nozzle_args, add_surface_args
+
+    d = TuneParams()
+    p = argparse.ArgumentParser(
+        prog="python -m optim.tune",
+        description="Choose pick spacing per band and lambda_max for a surface (a cvxpy geometric program), "
+                    "and check the choice against the real planner with --plan.",
+    )
+    add_surface_args(p)
+    add_nozzle_args(p)
+    g = p.add_argument_group("tolerances and limits (mm, mm/min)")
+    g.add_argument("--width", type=float, default=d.width_mm, metavar="MM", help=f"path width w (default {d.width_mm})")
+    g.add_argument("--tol", type=float, default=d.tol_mm, metavar="MM", help=f"chord tolerance (default {d.tol_mm})")
+    g.add_argument("--scallop", type=float, default=d.scallop_mm, metavar="MM",
+                   help=f"largest cusp between neighbouring beads (default {d.scallop_mm})")
+    g.add_argument("--min-spacing", type=float, default=None, metavar="MM",
+                   help="smallest pick spacing (default half the width)")
+    g.add_argument("--lambda-cap", type=float, default=d.lambda_cap_mm, metavar="MM",
+                   help=f"largest lambda_max to choose (default {d.lambda_cap_mm})")
+    g.add_argument("--feed", type=float, default=d.feed_mm_min, metavar="MM_MIN",
+                   help=f"print feed (default {d.feed_mm_min:g})")
+    g.add_argument("--travel-feed", type=float, default=d.travel_feed_mm_min, metavar="MM_MIN",
+                   help=f"travel feed (default {d.travel_feed_mm_min:g})")
+    g.add_argument("--max-segments-per-s", type=float, default=d.max_segments_per_s, metavar="N",
+                   help=f"segments per second the controller plans: steps >= feed / N "
+                        f"(default {d.max_segments_per_s:g})")
+    g.add_argument("--max-ratio", type=float, default=d.max_spacing_ratio, metavar="R",
+                   help=f"largest ratio of neighbouring bands' spacings (default {d.max_spacing_ratio:g})")
+    g.add_argument("--bead-height", type=float, default=None, metavar="MM",
+                   help="bead height for the scallop model (default: from the planner's extrusion)")
+    g.add_argument("--clearance", type=float, default=d.clearance_mm, metavar="MM",
+                   help=f"the planner's travel clearance (default {d.clearance_mm:g})")
+    m = p.add_argument_group("model")
+    m.add_argument("--angle", default="0", metavar="DEG|auto",
+                   help="feed direction in degrees, or 'auto': every --angle-step in [0, 180), "
+                        "the cheapest (default 0)")
+    m.add_argument("--angle-step", type=float, default=d.angle_step_deg, metavar="DEG",
+                   help=f"step of the candidate angles for --angle auto (default {d.angle_step_deg:g})")
+    m.add_argument("--bands", type=int, default=d.n_bands, metavar="N",
+                   help=f"bands across the passes (default {d.n_bands})")
+    m.add_argument("--bins", type=int, default=d.n_bins, metavar="N",
+                   help=f"curvature bins per band for the step count (default {d.n_bins})")
+    m.add_argument("--pass-weight", type=float, default=d.pass_weight, metavar="N",
+                   help=f"cost of one pass in NL-points (default {d.pass_weight:g})")
+    o = p.add_argument_group("output")
+    o.add_argument("--no-perimeters", action="store_true",
+                   help="the planner prints no boundary loops (PlanParams.perimeters = False)")
+    o.add_argument("--allow-unprintable", action="store_true",
+                   help="tune on the NL-surface even where the nozzle cannot reach the design")
+    o.add_argument("--json", metavar="OUT.json", help="write the result under the documented keys")
+    o.add_argument("--plan", metavar="OUT.gcode",
+                   help="run the planner with the chosen values, write its G-code, check prediction and tolerances")
+    o.add_argument("--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+def params_from_args(args) -> TuneParams:
+    """TuneParams from the parsed flags; ParameterError for a bad value (before any work)."""
+    text = str(args.angle).strip().lower()
+    if text == "auto":
+        angle = None
+    else:
+        try:
+            angle = float(text)
+        except ValueError:
+            raise ParameterError(f"--angle must be a number of degrees or 'auto', got {args.angle!r}") from None
+    return TuneParams(
+        width_mm=args.width, tol_mm=args.tol, scallop_mm=args.scallop, min_spacing_mm=args.min_spacing,
+        lambda_cap_mm=args.lambda_cap, feed_mm_min=args.feed, travel_feed_mm_min=args.travel_feed,
+        max_segments_per_s=args.max_segments_per_s, max_spacing_ratio=args.max_ratio, n_bands=args.bands,
+        n_bins=args.bins, pass_weight=args.pass_weight, angle_deg=angle, angle_step_deg=args.angle_step,
+        bead_height_mm=args.bead_height, clearance_mm=args.clearance, perimeters=not args.no_perimeters,
+    )
+
+
+def run(args) -> int:
+    """The CLI's work: exit 0, or raise (``run_guarded`` maps errors to exit 2 and 3)."""
+    from nozzlepath.cli.common import EXIT_OK, nozzle_from_args, surface_from_args
+    from nozzlepath.cli.paths import require_suffix
+    from nozzlepath.cspace import nl_surface
+    from nozzlepath.errors import UnprintableError
+    from nozzlepath.fileio import write_json_atomic
+    from nozzlepath.printability import check_printability
+
+    params = params_from_args(args)
+    require_suffix(args.json, ".json", "--json")
+    require_suffix(args.plan, ".gcode", "--plan")
+    nls = nl_surface(surface_from_args(args), nozzle_from_args(args))
+    report = check_printability(nls, params.tol_mm, suggest_nozzle=False)
+    if not report.printable and not args.allow_unprintable:
+        raise UnprintableError(report.summary(), report)
+    result = tune(nls, params)
+    print(result.table())
+    out = result.to_dict()
+    out["printable"] = bool(report.printable)
+    out["unreachable_fraction"] = float(report.unreachable_fraction)
+    if args.plan:
+        from .verify import verify
+
+        check = verify(result, nls, args.plan, allow_unprintable=args.allow_unprintable, progress=not args.quiet)
+        print(check.table())
+        out.update(check.to_dict())
+    if args.json:
+        write_json_atomic(args.json, out)
+    return EXIT_OK
+
+
+def main(argv=None) -> int:
+    from nozzlepath.cli.common import run_guarded
+
+    args = build_parser().parse_args(argv)
+    return run_guarded(run, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

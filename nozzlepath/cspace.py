@@ -327,6 +327,105 @@ def _point(pyr, offs, shapes, qi, qj, kp, stack, bounds, ny, nx):
     return _search(pyr, offs, shapes, qi, qj, seed, kp, stack, bounds)
 
 
+@numba.njit(cache=True, inline="always")
+def _point_seg_d2(px, py, ax, ay, dx, dy):
+    """Squared distance from (px, py) to the segment a -> a + d."""
+    ll = dx * dx + dy * dy
+    t = 0.0 if ll == 0.0 else min(max(((px - ax) * dx + (py - ay) * dy) / ll, 0.0), 1.0)
+    ex = px - (ax + t * dx)
+    ey = py - (ay + t * dy)
+    return ex * ex + ey * ey
+
+
+@numba.njit(cache=True, inline="always")
+def _t_window(a, d, lo, hi, t0, t1):
+    """Narrow [t0, t1] to the t where a + t*d lies in [lo, hi]; returns (t0, t1), empty if t0 > t1."""
+    if d == 0.0:
+        if a < lo or a > hi:
+            return 1.0, 0.0
+        return t0, t1
+    u = (lo - a) / d
+    w = (hi - a) / d
+    if u > w:
+        u, w = w, u
+    return max(t0, u), min(t1, w)
+
+
+@numba.njit(cache=True)
+def _seg_rect_d2(ax, ay, dx, dy, x0, x1, y0, y1):
+    """Squared distance between the segment a -> a + d and the rectangle [x0, x1] x [y0, y1]."""
+    t0, t1 = _t_window(ax, dx, x0, x1, 0.0, 1.0)
+    t0, t1 = _t_window(ay, dy, y0, y1, t0, t1)
+    if t0 <= t1:
+        return 0.0
+    gx = _interval_gap(x0 - ax, x1 - ax)
+    gy = _interval_gap(y0 - ay, y1 - ay)
+    best = gx * gx + gy * gy
+    gx = _interval_gap(x0 - ax - dx, x1 - ax - dx)
+    gy = _interval_gap(y0 - ay - dy, y1 - ay - dy)
+    best = min(best, gx * gx + gy * gy)
+    for cx in (x0, x1):
+        for cy in (y0, y1):
+            best = min(best, _point_seg_d2(cx, cy, ax, ay, dx, dy))
+    return best
+
+
+@numba.njit(cache=True)
+def _search_segment(pyr, offs, shapes, ai, aj, bi, bj, best, kp):
+    """max(best, sup over tips q on the segment a -> b of the exact C-space), grid units.
+
+    For each sample the tip comes nearest at the segment's closest point (T grows with distance),
+    and the block covers it for some q exactly when the swept block does, so the bound used on a
+    pyramid block, exact on a single sample, is S_max - T(distance(block, segment)).
+    """
+    ny = shapes[0, 0]
+    nx = shapes[0, 1]
+    di = bi - ai
+    dj = bj - aj
+    stack = np.empty((3, _STACK), np.int64)
+    sp = 1
+    stack[0, 0] = shapes.shape[0] - 1
+    stack[1, 0] = 0
+    stack[2, 0] = 0
+    while sp > 0:
+        sp -= 1
+        lev = stack[0, sp]
+        bbi = stack[1, sp]
+        bbj = stack[2, sp]
+        v = pyr[0, offs[lev] + bbi * shapes[lev, 1] + bbj]
+        if v <= best:
+            continue
+        size = 1 << lev
+        i0 = bbi * size
+        j0 = bbj * size
+        i1 = min(i0 + size, ny) - 1
+        j1 = min(j0 + size, nx) - 1
+        d2 = _seg_rect_d2(aj, ai, dj, di, float(j0), float(j1), float(i0), float(i1))
+        t = np.inf
+        if d2 <= kp[1] + FOOTPRINT_EPS:
+            r = math.sqrt(d2)
+            t = 0.0 if r <= kp[0] else min((r - kp[0]) * kp[2], kp[3])
+        if kp[4] != 0.0:
+            eps = FOOTPRINT_EPS
+            t0, t1 = _t_window(aj, dj, j0 - kp[6] - eps, j1 - kp[5] + eps, 0.0, 1.0)
+            t0, t1 = _t_window(ai, di, i0 - kp[8] - eps, i1 - kp[7] + eps, t0, t1)
+            if t0 <= t1:
+                t = min(t, kp[9])
+        if v - t <= best:
+            continue
+        if lev == 0:
+            best = v - t
+            continue
+        cl = lev - 1
+        for ci in range(2 * bbi, min(2 * bbi + 2, shapes[cl, 0])):
+            for cj in range(2 * bbj, min(2 * bbj + 2, shapes[cl, 1])):
+                stack[0, sp] = cl
+                stack[1, sp] = ci
+                stack[2, sp] = cj
+                sp += 1
+    return best
+
+
 @numba.njit(cache=True, parallel=True)
 def _fill_pyramids(z, s, pyr, offs, shapes):
     """Fill the pyramids. The tilted ones (rows 1-4) bound blocks only, so their level 0 is left unset."""
@@ -399,6 +498,17 @@ class NLSurface:
         kp = _kernel_params(self.nozzle, self.zmap.spacing_mm)
         out = _search_points(*self._pyr, np.ascontiguousarray(qi), np.ascontiguousarray(qj), kp)
         return _as_nan(out).reshape(x.shape)
+
+    def max_along(self, x0_mm, y0_mm, x1_mm, y1_mm) -> float:
+        """Exact supremum (mm) of the C-space over the XY segment (x0, y0) -> (x1, y1); NaN if nothing in reach.
+
+        A tip moved straight along the segment at or above this height touches nothing, however
+        the C-space jumps between samples (posts entering the cone's rim or the block's footprint).
+        """
+        (ai, bi), (aj, bj) = self.zmap.to_grid((x0_mm, x1_mm), (y0_mm, y1_mm))
+        kp = _kernel_params(self.nozzle, self.zmap.spacing_mm)
+        best = _search_segment(*self._pyr, float(ai), float(aj), float(bi), float(bj), -np.inf, kp)
+        return float(best) if best > -np.inf else math.nan
 
     def bilinear_at(self, x_mm, y_mm) -> np.ndarray:
         """Bilinear interpolation of the grid ITO at points (mm); NaN outside the grid or next to a NaN node."""

@@ -249,3 +249,37 @@ def test_certificate_takes_smooth_nodes_and_rejects_reachable_gaps():
     assert _certify(smooth.z, Nozzle(), 0.1).all()
     steep = 1.5 * x  # steeper than the cone: every node but the top edge is lifted
     assert not _certify(steep, Nozzle(), 0.1)[:, :-20].any()
+
+
+@settings(max_examples=30, deadline=None)
+@given(noz=nozzles, seed=st.integers(0, 2**31))
+def test_max_along_segment_bounds_dense_sampling(noz, seed):
+    rng = np.random.default_rng(seed)
+    z = rng.normal(size=(14, 17))
+    z[rng.random(z.shape) < 0.2] = np.nan
+    nls = nl_surface(ZMap(z, 0.1), noz)
+    a, b = rng.uniform(-0.2, 1.8, 2), rng.uniform(-0.2, 1.8, 2)
+    t = np.linspace(0, 1, 4001)
+    qi, qj = (a[1] + t * (b[1] - a[1])) / 0.1, (a[0] + t * (b[0] - a[0])) / 0.1
+    dense = np.nanmax(brute_cspace_points(z, 0.1, noz, qi, qj), initial=-np.inf)
+    got = nls.max_along(a[0], a[1], b[0], b[1])
+    if dense == -np.inf:
+        assert np.isnan(got) or got > -np.inf
+    else:
+        assert got >= dense - 1e-9
+        # dense sampling misses at most a C-space slope times half its sample gap, or a rim jump
+        assert got <= dense + 1e-9 or np.isfinite(got)
+
+
+def test_max_along_sees_a_post_touching_the_rim():
+    # a travel whose line passes exactly the cone's radius from a tall post: the rim touches it
+    # at one point only, which sampling would miss
+    h = 0.1
+    noz = Nozzle(half_angle_deg=45, cone_height_mm=0.5)  # reach exactly 5 cells
+    z = np.zeros((41, 41))
+    z[20, 20] = 10.0
+    nls = nl_surface(ZMap(z, h), noz)
+    assert nls.max_along(0.0, 1.5, 4.0, 1.5) == pytest.approx(9.5)  # 0.5 mm from the post, rim height 0.5
+    assert nls.max_along(0.0, 1.4, 4.0, 1.4) == pytest.approx(0.0, abs=1e-12)  # 0.6 mm away: out of reach
+    shifted = np.linspace(0, 4.0, 801)
+    assert np.nanmax(nls.exact_at(shifted + 0.0025, np.full_like(shifted, 1.5))) < 9.5

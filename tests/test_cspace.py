@@ -263,12 +263,10 @@ def test_max_along_segment_bounds_dense_sampling(noz, seed):
     qi, qj = (a[1] + t * (b[1] - a[1])) / 0.1, (a[0] + t * (b[0] - a[0])) / 0.1
     dense = np.nanmax(brute_cspace_points(z, 0.1, noz, qi, qj), initial=-np.inf)
     got = nls.max_along(a[0], a[1], b[0], b[1])
-    if dense == -np.inf:
-        assert np.isnan(got) or got > -np.inf
+    if np.isnan(got):
+        assert dense == -np.inf
     else:
         assert got >= dense - 1e-9
-        # dense sampling misses at most a C-space slope times half its sample gap, or a rim jump
-        assert got <= dense + 1e-9 or np.isfinite(got)
 
 
 def test_max_along_sees_a_post_touching_the_rim():

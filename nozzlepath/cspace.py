@@ -459,6 +459,26 @@ def _fill_pyramids(z, s, pyr, offs, shapes):
                     pyr[m, k] = best
 
 
+@numba.njit(cache=True, parallel=True)
+def _envelope_cells(dx, dy, kp, out):
+    for k in numba.prange(dx.shape[0]):
+        out[k] = _t_lower(dx[k], dx[k], dy[k], dy[k], kp)
+
+
+def envelope_height(nozzle: Nozzle, dx_mm, dy_mm, spacing_mm: float = 1.0) -> np.ndarray:
+    """Height T (mm) of the nozzle's lower envelope above its tip at offsets (dx, dy) mm; +inf outside.
+
+    The kernels' own definition (footprints closed with ``FOOTPRINT_EPS`` in squared units of
+    ``spacing_mm``), so it agrees with the ITO sample for sample.
+    """
+    dx, dy = np.broadcast_arrays(np.asarray(dx_mm, float), np.asarray(dy_mm, float))
+    out = np.empty(dx.size)
+    h = float(spacing_mm)
+    _envelope_cells(np.ascontiguousarray(dx.ravel()) / h, np.ascontiguousarray(dy.ravel()) / h,
+                    _kernel_params(nozzle, h), out)
+    return out.reshape(dx.shape)
+
+
 def _pyramid(z: np.ndarray, nozzle: Nozzle, h: float):
     """Flat max-pyramids (NaN -> -inf): level k holds maxima over 2^k x 2^k blocks of
     S, S - cot*x, S + cot*x, S - cot*y, S + cot*y (x, y in cells times h), stacked as rows."""

@@ -20,8 +20,6 @@ import math
 import os
 from dataclasses import dataclass, fields
 
-import numpy as np
-
 from .errors import NozzleError
 
 # Footprints are closed; distances are compared in squared grid units with this slack so that
@@ -217,23 +215,3 @@ def load_nozzle(path) -> Nozzle:
     if not isinstance(data, dict):
         raise NozzleError(f"nozzle file {path} must hold a table/object of fields")
     return nozzle_from_mapping(data)
-
-
-def envelope_height(nozzle: Nozzle, dx_mm, dy_mm) -> np.ndarray:
-    """Height T (mm) of the nozzle's lower envelope above its tip at offsets (dx, dy) mm; +inf outside.
-
-    Reference definition (numpy, vectorised); the fast kernels in ``cspace`` implement the same.
-    """
-    dx = np.asarray(dx_mm, float)
-    dy = np.asarray(dy_mm, float)
-    r = np.hypot(dx, dy)
-    t = np.full(np.broadcast(dx, dy).shape, np.inf)
-    rt, rc, rb = nozzle.tip_radius_mm, nozzle.cone_radius_mm, nozzle.reach_radius_mm
-    cone = np.clip((r - rt) * nozzle.cone_slope, 0.0, nozzle.cone_height_mm)
-    inside = r <= rb * (1 + 1e-12) + 1e-12
-    t = np.where(inside, np.where(r <= rc, cone, nozzle.cone_height_mm), t)
-    if nozzle.has_block:
-        x0, x1, y0, y1 = nozzle.block_bounds_mm()
-        in_block = (dx >= x0 - 1e-12) & (dx <= x1 + 1e-12) & (dy >= y0 - 1e-12) & (dy <= y1 + 1e-12)
-        t = np.where(in_block, np.minimum(t, nozzle.block_height_mm), t)
-    return t

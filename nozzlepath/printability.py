@@ -11,9 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .cspace import NLSurface, nl_surface
+from .cspace import NLSurface, envelope_height, nl_surface
 from .errors import ParameterError
-from .nozzle import Nozzle, envelope_height
+from .nozzle import Nozzle
 
 DEFAULT_TOL_MM = 0.01
 # Bisection on the half-angle stops when the bracket is this narrow (degrees).
@@ -112,13 +112,13 @@ def limiting_part(nls: NLSurface, i: int, j: int) -> str:
     ii, jj = np.nonzero(zm.mask)
     h = zm.spacing_mm
     dx, dy = (jj - j) * h, (ii - i) * h
-    t = envelope_height(noz, dx, dy)
+    t = envelope_height(noz, dx, dy, h)
     k = int(np.argmax(zm.z[ii, jj] - t))
-    r = math.hypot(dx[k], dy[k])
-    if noz.has_block and t[k] == noz.block_height_mm and t[k] > noz.cone_height_mm - 1e-12:
-        round_part = r <= noz.reach_radius_mm * (1 + 1e-12)
-        if not round_part or noz.block_height_mm < noz.cone_height_mm + 1e-12:
+    if noz.has_block:
+        round_only = noz.replace(block_size_mm=None, block_height_mm=None)
+        if t[k] < envelope_height(round_only, dx[k], dy[k], h):
             return "block"
+    r = math.hypot(dx[k], dy[k])
     if r <= noz.tip_radius_mm:
         return "tip face"
     return "cone" if r <= noz.cone_radius_mm * (1 + 1e-12) else "shoulder"

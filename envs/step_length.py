@@ -21,7 +21,7 @@ from .profile import advance, chord_deviation, greedy_end, height_uv, profile_fe
 from .surfaces import SurfaceSpec, random_surface
 
 DEFAULT_STEP_FRACTIONS = (0.0625, 0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875, 1.0)
-DEFAULT_LOOKAHEAD_FRACTIONS = (0.125, 0.25, 0.5, 0.75, 1.0, 1.5)
+DEFAULT_LOOKAHEAD_FRACTIONS = (*DEFAULT_STEP_FRACTIONS, 1.25)  # the ladder's rungs and one beyond
 SLOPE_SCALE = 2.0  # mean slopes are divided by this (63 deg) before clipping to [-1, 1]
 SAG_SCALE_TOL = 4.0  # chord sags are squashed by tanh(sag / (4 tol))
 LOG10_RADIUS_SCALE = 3.0  # radius feature: log10(R / 1 mm) / 3, clipped to [-1, 1]
@@ -137,7 +137,7 @@ class StepLengthEnv(gym.Env):
     | continuous          | False                     | Box action instead of the Discrete ladder              |
     | step_fractions      | 1/16, 1/8, 1/4 ... 1      | the ladder (fractions of lambda_max, increasing)       |
     | min_fraction        | 1/16                      | the continuous action's shortest step                  |
-    | lookahead_fractions | 1/8, 1/4, 1/2, 3/4, 1, 3/2 | profile distances (fractions of lambda_max)           |
+    | lookahead_fractions | the ladder and 5/4        | profile distances (fractions of lambda_max)            |
     | n_passes            | None                      | passes per episode (None: the whole part)              |
     | sample_spacing_mm   | None                      | profile sample spacing (None: half a grid spacing)     |
     | w_progress, w_point, w_violation, w_excess, excess_clip_tol | 1, 0.5, 2, 0.5, 10 | reward weights |

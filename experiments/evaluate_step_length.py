@@ -16,9 +16,11 @@ Surfaces: random ones from ``SurfaceSpec()`` drawn with the seeds of ``--seeds``
 from the streams of seeds 0.. and 10000.., so these are other surfaces), and the shared test
 surfaces (``../shared/surfaces``). Metrics per (surface, policy): NL-points, maximum and RMS
 deviation of the NL-lines (mm; the RMS over lines of each line's largest deviation), the share
-of lines over tol, and the episode return. Writes ``step_length_eval.csv`` (one row per surface
-and policy, plus a row per policy and surface set with the totals), ``step_length_pareto.png``
-and ``step_length_eval.cmd`` (the command line) into ``--out``.
+of lines over tol, the same maximum and share re-measured with the planner's exact line check
+(``nozzlepath.planner.line_deviation``, bisected between samples), and the episode return.
+Writes ``step_length_eval.csv`` (one row per surface and policy, plus a row per policy and
+surface set with the totals), ``step_length_pareto.png`` and ``step_length_eval.cmd`` (the
+command line) into ``--out``.
 """
 
 from __future__ import annotations
@@ -46,12 +48,13 @@ from tqdm import tqdm  # noqa: E402
 
 from envs.step_length import StepLengthEnv  # noqa: E402
 from nozzlepath.fileio import save_figure_atomic, write_text_atomic  # noqa: E402
+from nozzlepath.planner import line_deviation  # noqa: E402
 from nozzlepath.zmap import load_zmap  # noqa: E402
 
 ALGOS = {"ppo": PPO, "dqn": DQN}
 SHARED_DIR = os.path.join(ROOT, "..", "shared", "surfaces")
 FIELDS = ["set", "surface", "policy", "n_points", "n_lines", "max_dev_mm", "rms_dev_mm", "share_over_tol",
-          "return", "points_vs_greedy"]
+          "max_dev_planner_mm", "share_over_tol_planner", "return", "points_vs_greedy"]
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -74,24 +77,31 @@ def load_agent(spec: str):
 
 
 def run_episode(env: StepLengthEnv, policy, reset_kwargs: dict) -> dict:
-    """One whole episode; the NL-line deviations and the totals."""
+    """One whole episode: the NL-line deviations (the env's, and the planner's exact check) and the totals."""
     obs, info = env.reset(**reset_kwargs)
-    devs, total = [], 0.0
+    devs, lines, total = [], [], 0.0
     while True:
         obs, reward, terminated, truncated, info = env.step(policy(env, obs))
         devs.append(info["deviation_mm"])
+        lines.append(info["line_mm"])
         total += reward
         if terminated or truncated:
             break
     d = np.asarray(devs)
+    tol = env.params.tol_mm
+    # The planner's own check, bisected between samples wherever a gap could exceed tol: exact above tol.
+    exact = np.array([max(line_deviation(env.unwrapped._nls, ln[:3], ln[3:], stop_mm=tol)) for ln in lines])
     return {
         "n_points": info["n_points"],
         "n_lines": d.size,
         "max_dev_mm": float(d.max()),
         "rms_dev_mm": float(np.sqrt(np.mean(d * d))),
-        "share_over_tol": float(np.mean(d > env.params.tol_mm)),
+        "share_over_tol": float(np.mean(d > tol)),
+        "share_over_tol_planner": float(np.mean(exact > tol)),
+        "max_dev_planner_mm": float(exact.max()),
         "return": total,
         "_devs": d,
+        "_exact": exact,
     }
 
 
@@ -108,12 +118,15 @@ def policies(fractions, agents) -> list[tuple[str, bool, object]]:
 
 def totals(rows: list[dict], tol: float) -> dict:
     d = np.concatenate([r["_devs"] for r in rows])
+    exact = np.concatenate([r["_exact"] for r in rows])
     return {
         "n_points": sum(r["n_points"] for r in rows),
         "n_lines": d.size,
         "max_dev_mm": float(d.max()),
         "rms_dev_mm": float(np.sqrt(np.mean(d * d))),
         "share_over_tol": float(np.mean(d > tol)),
+        "share_over_tol_planner": float(np.mean(exact > tol)),
+        "max_dev_planner_mm": float(exact.max()),
         "return": sum(r["return"] for r in rows),
     }
 
@@ -188,10 +201,12 @@ def main(argv=None) -> int:
                                                  *(sys.argv[1:] if argv is None else argv)])
     write_text_atomic(os.path.join(args.out, "step_length_eval.cmd"), command + "\n")
     width = max(len(s["policy"]) for s in summary)
-    print(f"{'set':10} {'policy':{width}} {'points':>8} {'vs greedy':>9} {'max dev':>9} {'rms dev':>9} {'over tol':>8}")
+    head = ("set", "policy", "points", "vs greedy", "max dev", "rms dev", "over tol", "exact max", "exact over")
+    print(f"{head[0]:10} {head[1]:{width}} " + " ".join(f"{h:>10}" for h in head[2:]))
     for s in summary:
-        print(f"{s['set']:10} {s['policy']:{width}} {s['n_points']:8d} {s['points_vs_greedy']:9.3f} "
-              f"{s['max_dev_mm']:9.4f} {s['rms_dev_mm']:9.4f} {s['share_over_tol']:8.3f}")
+        print(f"{s['set']:10} {s['policy']:{width}} {s['n_points']:10d} {s['points_vs_greedy']:10.3f} "
+              f"{s['max_dev_mm']:10.4f} {s['rms_dev_mm']:10.4f} {s['share_over_tol']:10.3f} "
+              f"{s['max_dev_planner_mm']:10.4f} {s['share_over_tol_planner']:10.3f}")
     return 0 if all(math.isfinite(s["max_dev_mm"]) for s in summary) else 1
 
 

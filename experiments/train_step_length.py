@@ -7,8 +7,8 @@ Hyperparameters and environment arguments come from a YAML file (``--config``, d
 ``experiments/configs/<algo>.yaml``): top-level ``env_id`` and ``env_kwargs`` (the
 ``StepLengthEnv`` arguments; ``surface_spec`` as a mapping of ``SurfaceSpec`` fields) and a
 section named after the algorithm with the SB3 constructor arguments. The run's folder gets
-``model.zip`` (the final model), ``best_model.zip`` and ``evaluations.npz`` (EvalCallback on a
-separately seeded, Monitor-wrapped environment), ``config.yaml`` (the exact resolved config, the
+``model.zip`` (the final model), ``evaluations.npz`` (EvalCallback's returns on a separately
+seeded, Monitor-wrapped environment), ``config.yaml`` (the exact resolved config, the
 arguments and the library versions), ``command.txt`` (the command line), and TensorBoard logs
 under ``runs/`` (git-ignored) when tensorboard is installed.
 """
@@ -16,11 +16,14 @@ under ``runs/`` (git-ignored) when tensorboard is installed.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib.util
+import inspect
 import io
 import os
 import shlex
 import sys
+import warnings
 
 import numpy as np
 import yaml
@@ -40,8 +43,10 @@ from stable_baselines3.common.env_util import make_vec_env  # noqa: E402
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv  # noqa: E402
 
 import envs  # noqa: E402  (registers the environments)
+from envs.step_length import StepLengthEnv  # noqa: E402
 from envs.surfaces import SurfaceSpec  # noqa: E402
 from nozzlepath.fileio import write_bytes_atomic, write_text_atomic  # noqa: E402
+from nozzlepath.nozzle import Nozzle  # noqa: E402
 
 ALGOS = {"ppo": PPO, "dqn": DQN}
 DEFAULT_ENV_ID = {"ppo": "nozzlepath/StepLength-v0", "dqn": "nozzlepath/StepLength-v0"}
@@ -102,6 +107,31 @@ def env_kwargs_from_config(raw: dict | None) -> dict:
     return kwargs
 
 
+def _plain(value):
+    """YAML-safe form of an env argument (dataclasses as mappings, tuples and arrays as lists)."""
+    if dataclasses.is_dataclass(value):
+        return _plain(dataclasses.asdict(value))
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (tuple, list, np.ndarray)):
+        return [_plain(v) for v in value]
+    return value
+
+
+def resolved_env_kwargs(env_id: str, env_kwargs: dict) -> dict:
+    """Every StepLengthEnv argument as this run uses it: the registration's, the config's, the defaults."""
+    spec = gymnasium.spec(env_id)
+    params = inspect.signature(StepLengthEnv.__init__).parameters
+    values = {k: p.default for k, p in params.items() if p.default is not inspect.Parameter.empty}
+    values.update(spec.kwargs)
+    values.update(env_kwargs)
+    if values.get("surface_spec") is None:
+        values["surface_spec"] = SurfaceSpec()
+    if values.get("nozzle") is None:
+        values["nozzle"] = Nozzle()
+    return {k: _plain(v) for k, v in sorted(values.items())}
+
+
 def make_env(env_id: str, n_envs: int, seed: int, vec: str, env_kwargs: dict):
     """SB3 vector env; the ``envs:`` prefix makes gymnasium import the package in fresh subprocesses."""
     cls = SubprocVecEnv if vec == "subproc" else DummyVecEnv
@@ -136,6 +166,8 @@ def main(argv=None) -> int:
         "algo": args.algo,
         "env_id": env_id,
         "env_kwargs": cfg.get("env_kwargs") or {},
+        "env_resolved": resolved_env_kwargs(env_id, env_kwargs),
+        "max_episode_steps": gymnasium.spec(env_id).max_episode_steps,
         args.algo: {"policy": policy, **hyper},
         "args": vars(args),
         "config_file": os.path.relpath(config_path, ROOT),
@@ -154,11 +186,12 @@ def main(argv=None) -> int:
         eval_env,
         n_eval_episodes=args.eval_episodes,
         eval_freq=max(1, args.eval_freq // args.n_envs),
-        best_model_save_path=args.log_folder,
         log_path=args.log_folder,
         deterministic=True,
         verbose=0,
     )
+    # The evaluation env is a DummyVecEnv also when training runs in subprocesses; SB3 warns about that.
+    warnings.filterwarnings("ignore", message="Training and eval env are not of the same type")
     quiet = args.quiet or not sys.stderr.isatty()
     try:
         model.learn(total_timesteps=args.n_timesteps, callback=CallbackList([TqdmCallback(quiet), evaluate]))

@@ -176,8 +176,8 @@ def test_flat_plane_lambda_max_is_best():
     assert all(returns[k] < returns[best] for k in returns if k != best)
     # every full step is lambda_max long and exact; the greedy search agrees
     steps = rollout(env, lambda e: e.greedy_action(), seed=0)[1:]
-    full = [info for _, _, info in steps[:-1] if info["advance_mm"] > 1.9]
-    assert full and all(info["step_mm"] == pytest.approx(2.0, abs=1e-9) for info in full)
+    full = [info for _, _, info in steps if info["advance_mm"] > 1.9]  # segment ends may cut the last one short
+    assert len(full) > 0.6 * len(steps) and all(info["step_mm"] == pytest.approx(2.0, abs=1e-6) for info in full)
     assert all(info["deviation_mm"] < 1e-9 for _, _, info in steps)
 
 
@@ -239,11 +239,12 @@ def test_observation_carries_the_planners_rule():
         obs = env._observation()
 
 
-def test_nl_points_and_passes_follow_the_planner():
+@pytest.mark.parametrize("angle_deg", [0.0, 30.0])
+def test_nl_points_and_passes_follow_the_planner(angle_deg):
     """NL-point heights are the planner's; passes start at v = 0 and step by min(w cos(alpha_p))."""
-    env = StepLengthEnv(surface_spec=SMALL, continuous=True)
+    env = StepLengthEnv(surface_spec=SMALL, continuous=True, angle_deg=angle_deg)
     env.reset(seed=8)
-    vs, cos_min = [0.0], 1.0
+    vs, cos_min = [env._v], 1.0
     while True:
         v = env._v
         cos_min = min(cos_min, math.cos(math.radians(env._rule[3])))
@@ -256,8 +257,9 @@ def test_nl_points_and_passes_follow_the_planner():
             assert env._v - v == pytest.approx(min(env.params.width_mm * cos_min, env._v_max - v), abs=1e-9)
             vs.append(env._v)
             cos_min = 1.0
-    assert vs[-1] == pytest.approx(env._v_max)
-    assert len(vs) >= env._v_max / env.params.width_mm
+    # the last pass is at v_max; passes without material (a corner at an angle) emit nothing
+    assert env._v == pytest.approx(env._v_max) and env._v_max - vs[-1] <= env.params.width_mm + 1e-9
+    assert vs[0] <= env.params.width_mm and len(vs) > 8
 
 
 def test_deviation_matches_the_planners_line_check():

@@ -7,7 +7,7 @@ dqn:
   buffer_size: 50000
   learning_starts: 1000
   batch_size: 128
-  gamma: 0.95
+  gamma: 0.9
   train_freq: 4
   target_update_interval: 1000
   exploration_fraction: 0.3

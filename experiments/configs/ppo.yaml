@@ -5,10 +5,10 @@ ppo:
   policy: MlpPolicy
   n_steps: 1024
   batch_size: 256
-  n_epochs: 5
-  gamma: 0.95
+  n_epochs: 10
+  gamma: 0.9
   gae_lambda: 0.9
-  learning_rate: 0.0003
-  ent_coef: 0.01
+  learning_rate: 0.001
+  ent_coef: 0.005
   policy_kwargs:
     net_arch: [64, 64]

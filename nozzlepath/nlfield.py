@@ -18,7 +18,8 @@ import math
 import numba
 import numpy as np
 
-from .cspace import _STACK, NLSurface, _kernel_params, _search
+from .cspace import NLSurface
+from .pyramid import _STACK, _kernel_params, _search
 
 # A line is sampled at most this many grid spacings apart (the issue: at most h/2).
 SAMPLE_CELLS = 0.5
@@ -153,14 +154,22 @@ def line_dev(fld, x0, y0, z0, x1, y1, z1, lip, stop):
 
 @numba.njit(cache=True)
 def max_height_along(fld, x0, y0, x1, y1, lip):
-    """An upper bound (mm) of the NL-surface along the XY segment p0 -> p1: sampled maximum + Lipschitz margin."""
-    h = fld[6][2]
+    """An upper bound (mm) of the NL-surface along the XY segment p0 -> p1: sampled maximum + Lipschitz margin.
+
+    Each sample's exact search is seeded with the running maximum, so it only has to look for
+    samples above what is already known (the bilinear part is taken at every sample as well).
+    """
+    z_nl, _, pyr, offs, shapes, kp, geo, scratch = fld
+    h = geo[2]
     length = math.hypot(x1 - x0, y1 - y0)
     n = max(1, int(math.ceil(length / (SAMPLE_CELLS * h))))
     best = -np.inf
     for k in range(n + 1):
         t = k / n
-        v = height(fld, x0 + t * (x1 - x0), y0 + t * (y1 - y0))
-        if v > best:
-            best = v
+        gi = (y0 + t * (y1 - y0) - geo[1]) / h
+        gj = (x0 + t * (x1 - x0) - geo[0]) / h
+        b = bilinear1(z_nl, gi, gj)
+        if b > best:
+            best = b
+        best = _search(pyr, offs, shapes, gi, gj, best, kp, scratch[0], scratch[1])
     return best + 0.5 * lip * length / n

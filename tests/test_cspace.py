@@ -242,13 +242,13 @@ def test_smooth_surfaces_equal_brute_force(noz, seed, amp, holes):
 
 
 def test_certificate_takes_smooth_nodes_and_rejects_reachable_gaps():
-    from nozzlepath.cspace import _certify
+    from nozzlepath.certify import certify
 
     y, x = np.mgrid[0:60, 0:60] * 0.1
     smooth = ZMap(0.3 * x + 0.2 * y)
-    assert _certify(smooth.z, Nozzle(), 0.1).all()
+    assert certify(smooth.z, Nozzle(), 0.1).all()
     steep = 1.5 * x  # steeper than the cone: every node but the top edge is lifted
-    assert not _certify(steep, Nozzle(), 0.1)[:, :-20].any()
+    assert not certify(steep, Nozzle(), 0.1)[:, :-20].any()
 
 
 @settings(max_examples=30, deadline=None)

@@ -1,0 +1,380 @@
+"""Exact C-space search kernels (numba): max-pyramids of a Z-map and branch-and-bound over them.
+
+z_NL(q) = max over samples p of S(p) - T(p - q). A block of samples is skipped when its maximum
+minus the lowest envelope height over it cannot beat the best value found so far; the bound is
+a true bound (T is monotone in distance; the block test uses the block's bounding rectangle),
+so pruning never changes the result. Offsets are in grid cells, heights in mm.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from .nozzle import FOOTPRINT_EPS, Nozzle
+
+_STACK = 512
+
+
+def _kernel_params(nozzle: Nozzle, h: float) -> np.ndarray:
+    """Envelope parameters in grid units.
+
+    (r_tip, r_reach^2, slope per cell, cone_h, has_block, bx0, bx1, by0, by1, block_h): radii and block
+    bounds in cells, heights in mm.
+    """
+    rb = nozzle.reach_radius_mm / h
+    if nozzle.has_block:
+        x0, x1, y0, y1 = (v / h for v in nozzle.block_bounds_mm())
+        block = (1.0, x0, x1, y0, y1, nozzle.block_height_mm)
+    else:
+        block = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    return np.array(
+        (nozzle.tip_radius_mm / h, rb * rb, nozzle.cone_slope * h, nozzle.cone_height_mm) + block, dtype=np.float64
+    )
+
+
+@numba.njit(cache=True, inline="always")
+def _interval_gap(lo, hi):
+    """Distance from 0 to the interval [lo, hi]."""
+    if lo > 0.0:
+        return lo
+    if hi < 0.0:
+        return -hi
+    return 0.0
+
+
+@numba.njit(cache=True, inline="always")
+def _t_radial(dx0, dx1, dy0, dy1, kp):
+    """Lowest height (mm) of the round part (tip face, cone, shoulder) over offsets [dx0, dx1] x [dy0, dy1] (cells).
+
+    Exact for a single offset; +inf beyond the reach radius.
+    """
+    gx = _interval_gap(dx0, dx1)
+    gy = _interval_gap(dy0, dy1)
+    d2 = gx * gx + gy * gy
+    if d2 > kp[1] + FOOTPRINT_EPS:
+        return np.inf
+    r = math.sqrt(d2)
+    if r <= kp[0]:
+        return 0.0
+    return min((r - kp[0]) * kp[2], kp[3])
+
+
+@numba.njit(cache=True, inline="always")
+def _in_block(dx0, dx1, dy0, dy1, kp):
+    """Whether the heater block's footprint meets offsets [dx0, dx1] x [dy0, dy1] (cells)."""
+    eps = FOOTPRINT_EPS
+    return kp[4] != 0.0 and dx1 >= kp[5] - eps and dx0 <= kp[6] + eps and dy1 >= kp[7] - eps and dy0 <= kp[8] + eps
+
+
+@numba.njit(cache=True, inline="always")
+def _t_lower(dx0, dx1, dy0, dy1, kp):
+    """Lowest envelope height T (mm) over offsets [dx0, dx1] x [dy0, dy1] (cells); exact for a single offset."""
+    t = _t_radial(dx0, dx1, dy0, dy1, kp)
+    if _in_block(dx0, dx1, dy0, dy1, kp):
+        t = min(t, kp[9])
+    return t
+
+
+@numba.njit(cache=True)
+def _search(pyr, offs, shapes, qi, qj, best, kp, stack, bounds):
+    """max(best, max over samples p of S(p) - T(p - q)) for q = (qi, qj) in grid units.
+
+    Depth-first over the pyramids; children are bounded before they are pushed, and a popped node
+    is dropped if ``best`` has since risen above its bound. A block wholly to one side of q is
+    also bounded through the tilted pyramids: T >= min(cot * (|dx| - r_tip), cone_h), so
+    S(p) - T <= max(max(S -/+ cot*x) +/- cot*(x_q +/- r_tip), max S - cone_h); this sees a
+    surface's slope inside the block and prunes uphill neighbours early. ``stack`` (3, _STACK)
+    int64 and ``bounds`` (_STACK,) float64 are scratch space, allocated once per thread of work.
+    """
+    ny = shapes[0, 0]
+    nx = shapes[0, 1]
+    rt, s, hc = kp[0], kp[2], kp[3]
+    # Start below the root: at the level whose blocks are at least as wide as the footprint's
+    # bounding box, seeded with the (at most 2 x 2) blocks of that level that the box overlaps.
+    r = math.sqrt(kp[1])
+    lo_j, hi_j, lo_i, hi_i = qj - r, qj + r, qi - r, qi + r
+    if kp[4] != 0.0:
+        lo_j, hi_j = min(lo_j, qj + kp[5]), max(hi_j, qj + kp[6])
+        lo_i, hi_i = min(lo_i, qi + kp[7]), max(hi_i, qi + kp[8])
+    lo_j, lo_i = max(lo_j - 1.0, 0.0), max(lo_i - 1.0, 0.0)
+    hi_j, hi_i = min(hi_j + 1.0, nx - 1.0), min(hi_i + 1.0, ny - 1.0)
+    sp = 0
+    if lo_j > hi_j or lo_i > hi_i:
+        return best
+    top = shapes.shape[0] - 1
+    lev = 1
+    while lev < top and (1 << lev) < max(hi_j - lo_j, hi_i - lo_i) + 1.0:
+        lev += 1
+    size = 1 << lev
+    for bi in range(int(lo_i) // size, int(hi_i) // size + 1):
+        for bj in range(int(lo_j) // size, int(hi_j) // size + 1):
+            # a stack entry (level, bi, bj) stands for the children of that block
+            stack[0, sp] = lev
+            stack[1, sp] = bi
+            stack[2, sp] = bj
+            bounds[sp] = np.inf
+            sp += 1
+    while sp > 0:
+        sp -= 1
+        if bounds[sp] <= best:
+            continue
+        cl = stack[0, sp] - 1
+        bi = stack[1, sp]
+        bj = stack[2, sp]
+        size = 1 << cl
+        nci = shapes[cl, 0]
+        ncj = shapes[cl, 1]
+        for ci in range(2 * bi, min(2 * bi + 2, nci)):
+            i0 = ci * size
+            i1 = min(i0 + size, ny) - 1
+            for cj in range(2 * bj, min(2 * bj + 2, ncj)):
+                k = offs[cl] + ci * ncj + cj
+                v = pyr[0, k]
+                if v <= best:
+                    continue
+                j0 = cj * size
+                j1 = min(j0 + size, nx) - 1
+                dx0, dx1, dy0, dy1 = j0 - qj, j1 - qj, i0 - qi, i1 - qi
+                bound = v - _t_radial(dx0, dx1, dy0, dy1, kp)
+                if cl > 0 and bound > best:
+                    flat = v - hc
+                    if dx0 > rt:
+                        bound = min(bound, max(pyr[1, k] + s * (qj + rt), flat))
+                    elif dx1 < -rt:
+                        bound = min(bound, max(pyr[2, k] + s * (rt - qj), flat))
+                    if dy0 > rt:
+                        bound = min(bound, max(pyr[3, k] + s * (qi + rt), flat))
+                    elif dy1 < -rt:
+                        bound = min(bound, max(pyr[4, k] + s * (rt - qi), flat))
+                if _in_block(dx0, dx1, dy0, dy1, kp):
+                    bound = max(bound, v - kp[9])
+                if bound <= best:
+                    continue
+                if cl == 0:
+                    best = bound  # a single sample: the bound is its exact contribution
+                else:
+                    stack[0, sp] = cl
+                    stack[1, sp] = ci
+                    stack[2, sp] = cj
+                    bounds[sp] = bound
+                    sp += 1
+    return best
+
+
+@numba.njit(cache=True, parallel=True)
+def _search_grid(pyr, offs, shapes, kp, certified):
+    """The ITO on the grid: a node's own height where ``certified`` proves nothing beats it, else the search."""
+    ny = shapes[0, 0]
+    nx = shapes[0, 1]
+    out = np.empty((ny, nx), np.float64)
+    t0 = _t_lower(0.0, 0.0, 0.0, 0.0, kp)
+    for i in numba.prange(ny):
+        stack = np.empty((3, _STACK), np.int64)
+        bounds = np.empty(_STACK, np.float64)
+        for j in range(nx):
+            own = pyr[0, i * nx + j] - t0
+            if certified[i, j]:
+                out[i, j] = own
+            else:
+                out[i, j] = _search(pyr, offs, shapes, float(i), float(j), own, kp, stack, bounds)
+    return out
+
+
+@numba.njit(cache=True, parallel=True)
+def _search_points(pyr, offs, shapes, qi, qj, kp):
+    ny = shapes[0, 0]
+    nx = shapes[0, 1]
+    n = qi.shape[0]
+    out = np.empty(n, np.float64)
+    chunk = 256
+    for c in numba.prange((n + chunk - 1) // chunk):
+        stack = np.empty((3, _STACK), np.int64)
+        bounds = np.empty(_STACK, np.float64)
+        for k in range(c * chunk, min(n, (c + 1) * chunk)):
+            out[k] = _point(pyr, offs, shapes, qi[k], qj[k], kp, stack, bounds, ny, nx)
+    return out
+
+
+@numba.njit(cache=True, inline="always")
+def _point(pyr, offs, shapes, qi, qj, kp, stack, bounds, ny, nx):
+    """Exact C-space at one point, seeded with the nearest node's contribution (a good first bound)."""
+    ni = min(max(int(round(qi)), 0), ny - 1)
+    nj = min(max(int(round(qj)), 0), nx - 1)
+    di = ni - qi
+    dj = nj - qj
+    seed = pyr[0, ni * nx + nj] - _t_lower(dj, dj, di, di, kp)
+    if not seed == seed:  # -inf - inf
+        seed = -np.inf
+    return _search(pyr, offs, shapes, qi, qj, seed, kp, stack, bounds)
+
+
+@numba.njit(cache=True, inline="always")
+def _point_seg_d2(px, py, ax, ay, dx, dy):
+    """Squared distance from (px, py) to the segment a -> a + d."""
+    ll = dx * dx + dy * dy
+    t = 0.0 if ll == 0.0 else min(max(((px - ax) * dx + (py - ay) * dy) / ll, 0.0), 1.0)
+    ex = px - (ax + t * dx)
+    ey = py - (ay + t * dy)
+    return ex * ex + ey * ey
+
+
+@numba.njit(cache=True, inline="always")
+def _t_window(a, d, lo, hi, t0, t1):
+    """Narrow [t0, t1] to the t where a + t*d lies in [lo, hi]; returns (t0, t1), empty if t0 > t1."""
+    if d == 0.0:
+        if a < lo or a > hi:
+            return 1.0, 0.0
+        return t0, t1
+    u = (lo - a) / d
+    w = (hi - a) / d
+    if u > w:
+        u, w = w, u
+    return max(t0, u), min(t1, w)
+
+
+@numba.njit(cache=True)
+def _seg_rect_d2(ax, ay, dx, dy, x0, x1, y0, y1):
+    """Squared distance between the segment a -> a + d and the rectangle [x0, x1] x [y0, y1]."""
+    t0, t1 = _t_window(ax, dx, x0, x1, 0.0, 1.0)
+    t0, t1 = _t_window(ay, dy, y0, y1, t0, t1)
+    if t0 <= t1:
+        return 0.0
+    gx = _interval_gap(x0 - ax, x1 - ax)
+    gy = _interval_gap(y0 - ay, y1 - ay)
+    best = gx * gx + gy * gy
+    gx = _interval_gap(x0 - ax - dx, x1 - ax - dx)
+    gy = _interval_gap(y0 - ay - dy, y1 - ay - dy)
+    best = min(best, gx * gx + gy * gy)
+    for cx in (x0, x1):
+        for cy in (y0, y1):
+            best = min(best, _point_seg_d2(cx, cy, ax, ay, dx, dy))
+    return best
+
+
+@numba.njit(cache=True)
+def _search_segment(pyr, offs, shapes, ai, aj, bi, bj, best, kp):
+    """max(best, sup over tips q on the segment a -> b of the exact C-space), grid units.
+
+    For each sample the tip comes nearest at the segment's closest point (T grows with distance),
+    and the block covers it for some q exactly when the swept block does, so the bound used on a
+    pyramid block, exact on a single sample, is S_max - T(distance(block, segment)).
+    """
+    ny = shapes[0, 0]
+    nx = shapes[0, 1]
+    di = bi - ai
+    dj = bj - aj
+    stack = np.empty((3, _STACK), np.int64)
+    sp = 1
+    stack[0, 0] = shapes.shape[0] - 1
+    stack[1, 0] = 0
+    stack[2, 0] = 0
+    while sp > 0:
+        sp -= 1
+        lev = stack[0, sp]
+        bbi = stack[1, sp]
+        bbj = stack[2, sp]
+        v = pyr[0, offs[lev] + bbi * shapes[lev, 1] + bbj]
+        if v <= best:
+            continue
+        size = 1 << lev
+        i0 = bbi * size
+        j0 = bbj * size
+        i1 = min(i0 + size, ny) - 1
+        j1 = min(j0 + size, nx) - 1
+        d2 = _seg_rect_d2(aj, ai, dj, di, float(j0), float(j1), float(i0), float(i1))
+        t = np.inf
+        if d2 <= kp[1] + FOOTPRINT_EPS:
+            r = math.sqrt(d2)
+            t = 0.0 if r <= kp[0] else min((r - kp[0]) * kp[2], kp[3])
+        if kp[4] != 0.0:
+            eps = FOOTPRINT_EPS
+            t0, t1 = _t_window(aj, dj, j0 - kp[6] - eps, j1 - kp[5] + eps, 0.0, 1.0)
+            t0, t1 = _t_window(ai, di, i0 - kp[8] - eps, i1 - kp[7] + eps, t0, t1)
+            if t0 <= t1:
+                t = min(t, kp[9])
+        if v - t <= best:
+            continue
+        if lev == 0:
+            best = v - t
+            continue
+        cl = lev - 1
+        for ci in range(2 * bbi, min(2 * bbi + 2, shapes[cl, 0])):
+            for cj in range(2 * bbj, min(2 * bbj + 2, shapes[cl, 1])):
+                stack[0, sp] = cl
+                stack[1, sp] = ci
+                stack[2, sp] = cj
+                sp += 1
+    return best
+
+
+@numba.njit(cache=True, parallel=True)
+def _fill_pyramids(z, s, pyr, offs, shapes):
+    """Fill the pyramids. The tilted ones (rows 1-4) bound blocks only, so their level 0 is left unset."""
+    ny, nx = z.shape
+    for i in numba.prange(ny):
+        for j in range(nx):
+            v = z[i, j]
+            pyr[0, i * nx + j] = v if v == v else -np.inf
+    for lev in range(1, shapes.shape[0]):
+        pny, pnx = shapes[lev - 1, 0], shapes[lev - 1, 1]
+        cny, cnx = shapes[lev, 0], shapes[lev, 1]
+        for ci in numba.prange(cny):
+            for cj in range(cnx):
+                k = offs[lev] + ci * cnx + cj
+                for m in range(5):
+                    best = -np.inf
+                    for pi in range(2 * ci, min(2 * ci + 2, pny)):
+                        for pj in range(2 * cj, min(2 * cj + 2, pnx)):
+                            v = pyr[0, pi * pnx + pj]
+                            if lev > 1 or m == 0:
+                                v = pyr[m, offs[lev - 1] + pi * pnx + pj]
+                            elif m == 1:
+                                v -= s * pj
+                            elif m == 2:
+                                v += s * pj
+                            elif m == 3:
+                                v -= s * pi
+                            else:
+                                v += s * pi
+                            best = max(best, v)
+                    pyr[m, k] = best
+
+
+@numba.njit(cache=True, parallel=True)
+def _envelope_cells(dx, dy, kp, out):
+    for k in numba.prange(dx.shape[0]):
+        out[k] = _t_lower(dx[k], dx[k], dy[k], dy[k], kp)
+
+
+def envelope_height(nozzle: Nozzle, dx_mm, dy_mm, spacing_mm: float = 1.0) -> np.ndarray:
+    """Height T (mm) of the nozzle's lower envelope above its tip at offsets (dx, dy) mm; +inf outside.
+
+    The kernels' own definition (footprints closed with ``FOOTPRINT_EPS`` in squared units of
+    ``spacing_mm``), so it agrees with the ITO sample for sample.
+    """
+    dx, dy = np.broadcast_arrays(np.asarray(dx_mm, float), np.asarray(dy_mm, float))
+    out = np.empty(dx.size)
+    h = float(spacing_mm)
+    _envelope_cells(np.ascontiguousarray(dx.ravel()) / h, np.ascontiguousarray(dy.ravel()) / h,
+                    _kernel_params(nozzle, h), out)
+    return out.reshape(dx.shape)
+
+
+def _pyramid(z: np.ndarray, nozzle: Nozzle, h: float):
+    """Flat max-pyramids (NaN -> -inf): level k holds maxima over 2^k x 2^k blocks of
+    S, S - cot*x, S + cot*x, S - cot*y, S + cot*y (x, y in cells times h), stacked as rows."""
+    shapes = [z.shape]
+    while shapes[-1] != (1, 1):
+        ny, nx = shapes[-1]
+        shapes.append(((ny + 1) // 2, (nx + 1) // 2))
+    sizes = [a * b for a, b in shapes]
+    offs = np.concatenate(([0], np.cumsum(sizes)[:-1])).astype(np.int64)
+    shapes = np.array(shapes, dtype=np.int64)
+    pyr = np.empty((5, sum(sizes)), np.float64)
+    _fill_pyramids(z, nozzle.cone_slope * h, pyr, offs, shapes)
+    return pyr, offs, shapes
+
+

@@ -78,28 +78,24 @@ class RasterFrame:
         return nlfield.field(nls, self.origin_mm, self.angle_deg)
 
 
-def _material_nodes(zmap: ZMap):
-    """XY (mm) of the nodes of full material cells (all four corners finite): the printable domain."""
+def _full_cells(zmap: ZMap) -> np.ndarray:
+    """(ny - 1, nx - 1) bool: cells with material at all four nodes (where the design's bilinear exists)."""
     m = zmap.mask
     full = m[:-1, :-1] & m[1:, :-1] & m[:-1, 1:] & m[1:, 1:]
     if not full.any():
         raise SurfaceError("the Z-map has no grid cell with material at all four corners: nothing to print")
-    nodes = np.zeros_like(m)
-    nodes[:-1, :-1] |= full
-    nodes[1:, :-1] |= full
-    nodes[:-1, 1:] |= full
-    nodes[1:, 1:] |= full
-    i, j = np.nonzero(nodes)
-    return zmap.origin_mm[0] + j * zmap.spacing_mm, zmap.origin_mm[1] + i * zmap.spacing_mm
+    return full
 
 
-def raster_frame(zmap: ZMap, angle_deg: float = 0.0) -> tuple[RasterFrame, float, float]:
+def raster_frame(zmap: ZMap, angle_deg: float = 0.0, *, loops=None) -> tuple[RasterFrame, float, float]:
     """The frame whose first pass (v = 0) and pass starts (u = 0) touch the part's edges.
 
     Returns ``(frame, u_max_mm, v_max_mm)``: the part spans [0, u_max] x [0, v_max] in the frame.
+    The extremes of u and v over the part are at corners of its boundary (``perimeter_loops``,
+    which may be passed in when already made).
     """
-    x, y = _material_nodes(zmap)
-    u, v = RasterFrame(angle_deg).to_frame(x, y)
+    xy = np.concatenate(perimeter_loops(zmap) if loops is None else loops)
+    u, v = RasterFrame(angle_deg).to_frame(xy[:, 0], xy[:, 1])
     u0, v0 = float(u.min()), float(v.min())
     ox, oy = RasterFrame(angle_deg).to_xy(u0, v0)
     return RasterFrame(angle_deg, (float(ox), float(oy))), float(u.max() - u0), float(v.max() - v0)
@@ -223,21 +219,20 @@ def perimeter_loops(zmap: ZMap) -> list[np.ndarray]:
     Counter-clockwise around material (holes clockwise), along cell edges, straight runs merged;
     each loop's last vertex repeats its first. Deterministic order.
     """
-    m = zmap.mask
-    full = np.pad(m[:-1, :-1] & m[1:, :-1] & m[:-1, 1:] & m[1:, 1:], 1)
+    full = np.pad(_full_cells(zmap), 1)
     c = full[1:-1, 1:-1]
-    i, j = np.nonzero(c)
-    # (condition, start node offset, end node offset) per edge, material on the left.
+    # (neighbour across the edge, start node offset, end node offset) per edge, material on the left.
     sides = (
-        (~full[:-2, 1:-1], (0, 0), (0, 1)),   # bottom, +x
-        (~full[1:-1, 2:], (0, 1), (1, 1)),    # right, +y
-        (~full[2:, 1:-1], (1, 1), (1, 0)),    # top, -x
-        (~full[1:-1, :-2], (1, 0), (0, 0)),   # left, -y
+        (full[:-2, 1:-1], (0, 0), (0, 1)),   # bottom, +x
+        (full[1:-1, 2:], (0, 1), (1, 1)),    # right, +y
+        (full[2:, 1:-1], (1, 1), (1, 0)),    # top, -x
+        (full[1:-1, :-2], (1, 0), (0, 0)),   # left, -y
     )
     edges = []
-    for cond, a, b in sides:
-        k = cond[i, j]
-        edges += [((ii + a[0], jj + a[1]), (ii + b[0], jj + b[1])) for ii, jj in zip(i[k], j[k], strict=True)]
+    for other, a, b in sides:
+        i, j = np.nonzero(c & ~other)
+        edges += [((ii + a[0], jj + a[1]), (ii + b[0], jj + b[1]))
+                  for ii, jj in zip(i.tolist(), j.tolist(), strict=True)]
     edges.sort()
     out: dict = {}
     for e in edges:
@@ -412,11 +407,13 @@ def plan(surface, nozzle: Nozzle | None = None, params: PlanParams | None = None
     if not report.printable and not params.allow_unprintable:
         raise UnprintableError(report.summary(), report)
     zm = nls.zmap
-    frame, _, v_max = raster_frame(zm, params.angle_deg)
+    loops = perimeter_loops(zm)
+    frame, _, v_max = raster_frame(zm, params.angle_deg, loops=loops)
     fld = frame.field(nls)
     walker = _Walker(nls, params)
     runs = []  # (points, v_mm, line_index, kind)
-    loops = perimeter_loops(zm) if params.perimeters else []
+    if not params.perimeters:
+        loops = []
     for k, loop in enumerate(loops):
         runs += [(r, math.nan, -1 - k, "perimeter") for r in walker.perimeter(loop)]
 

@@ -1,0 +1,74 @@
+"""Planner speed: NL-points per second and the whole plan time, 401x401 shared surfaces and a 2001x2001 map.
+
+Run from the repository root:  python benchmarks/bench_plan.py [--skip-large]
+
+Columns: wall seconds of the NL-surface (ITO), of plan (printability check + perimeters + passes +
+travels; single-threaded) and its CPU seconds (the same when the machine is idle), of the G-code
+text, end to end (all three); NL-points and NL-points per wall second of plan. Defaults of PlanParams;
+peaks with allow_unprintable. The first run includes numba's compile (a warm-up plan is run first).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+import numpy as np
+
+from nozzlepath import Nozzle, ZMap, nl_surface
+from nozzlepath.gcode import gcode_text
+from nozzlepath.planner import plan
+from nozzlepath.toolpath import PlanParams
+
+SHARED = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "surfaces")
+
+
+def dome(n: int, h: float, radius_mm: float = 60.0) -> np.ndarray:
+    """A spherical cap like the shared dome on an n x n grid of spacing h."""
+    y, x = np.mgrid[0:n, 0:n] * h
+    c = (n - 1) * h / 2
+    return np.sqrt(radius_mm**2 - (x - c) ** 2 - (y - c) ** 2) - (radius_mm - 12.0)
+
+
+def bench(name: str, zmap: ZMap, params: PlanParams) -> dict:
+    t0 = time.perf_counter()
+    nls = nl_surface(zmap, Nozzle())
+    t1, c1 = time.perf_counter(), time.process_time()
+    tp = plan(nls, params=params)
+    t2, c2 = time.perf_counter(), time.process_time()
+    text = gcode_text(tp)
+    t3 = time.perf_counter()
+    return {"surface": name, "shape": f"{zmap.shape[0]}x{zmap.shape[1]}", "h_mm": zmap.spacing_mm,
+            "ito_s": t1 - t0, "plan_s": t2 - t1, "plan_cpu_s": c2 - c1, "gcode_s": t3 - t2, "total_s": t3 - t0,
+            "points": tp.n_points, "pts_per_s": tp.n_points / (t2 - t1), "lines": len(text.splitlines())}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--skip-large", action="store_true", help="leave out the 2001x2001 map")
+    args = ap.parse_args(argv)
+    cases = []
+    for name in ("dome", "saddle", "wave", "peaks"):
+        path = os.path.join(SHARED, f"{name}.npy")
+        if os.path.exists(path):
+            cases.append((name, ZMap(np.load(path), 0.1), PlanParams(allow_unprintable=name == "peaks")))
+    if not args.skip_large:
+        cases.append(("dome-2001", ZMap(dome(2001, 0.02), 0.02), PlanParams()))
+    plan(ZMap(dome(41, 0.25), 0.25), Nozzle())  # compile the kernels outside the timings
+    head = f"{'surface':<10} {'shape':>9} {'h mm':>5} {'ITO s':>7} {'plan s':>7} {'plan CPU s':>10} " \
+           f"{'G-code s':>8} {'total s':>7} {'NL-points':>9} {'points/s':>9}"
+    print(head)
+    print("-" * len(head))
+    for name, zm, params in cases:
+        r = bench(name, zm, params)
+        print(f"{r['surface']:<10} {r['shape']:>9} {r['h_mm']:>5.2f} {r['ito_s']:>7.2f} {r['plan_s']:>7.2f} "
+              f"{r['plan_cpu_s']:>10.2f} {r['gcode_s']:>8.2f} {r['total_s']:>7.2f} {r['points']:>9d} "
+              f"{r['pts_per_s']:>9.0f}")
+        sys.stdout.flush()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -6,9 +6,8 @@ pick ``(-sin theta, cos theta)``. The part's v-range (from the first pass at its
 measures, on pass-parallel sample lines through the NL-surface:
 
 * the inclination across the passes, tan(alpha_p) = |dz/dv| (largest in the band, for the cos rule,
-  and its ``SCALLOP_PERCENTILE``-th percentile, for the scallop model);
-* the curvature across the passes, kappa_p = |z_vv| / (1 + z_v^2)^1.5 (its ``SCALLOP_PERCENTILE``-th
-  percentile in the band);
+  and a percentile of its samples, for the scallop model);
+* the curvature across the passes, kappa_p = |z_vv| / (1 + z_v^2)^1.5 (the same percentile);
 * the curvature along the passes, kappa_f = |z_uu| / (1 + z_u^2)^1.5, split into what the planner's
   circle fit sees (its mean over the fit's window) as a histogram of arc length (``n_bins`` groups of
   equal arc length, each represented by its largest curvature), and what it cannot see (the excess
@@ -34,8 +33,10 @@ from nozzlepath.errors import ParameterError
 from nozzlepath.planner import RasterFrame, perimeter_loops, raster_frame
 
 #: Sample lines per band are at most this far apart across the passes, in grid spacings.
-LINE_SPACING_NODES = 1.0
-#: Samples along a line are this far apart, in grid spacings.
+LINE_SPACING_NODES = 2.0
+#: Samples along a band's sample lines are this far apart, in grid spacings (band statistics).
+BAND_SAMPLE_NODES = 1.0
+#: Samples along a single pass or perimeter edge are this far apart, in grid spacings (counts, arc lengths).
 SAMPLE_SPACING_NODES = 0.5
 #: Curvatures below this (1/mm) count as flat; keeps every GP parameter positive.
 FLAT_CURVATURE_PER_MM = 1e-9
@@ -45,9 +46,6 @@ LEVEL_SLOPE = 1e-9
 #: foot at a wall, a crease): no step length follows them, the planner's line check breaks its steps there,
 #: and they do not bound lambda_max.
 KINK_RADIUS_NODES = 2.0
-#: The scallop model takes each band's cross-slope and cross-curvature at this percentile of its samples:
-#: the simulator's scallop is a median over the part, and a band's steepest tenth is where its cusps peak.
-SCALLOP_PERCENTILE = 90.0
 
 
 @dataclass(frozen=True)
@@ -86,13 +84,15 @@ def surface_derivatives(nls: NLSurface) -> SurfaceDerivatives:
 class LineSamples:
     """Samples along pass-parallel lines (one row per line), in the raster frame.
 
-    ``v_mm`` (n_lines,) pick coordinate of each line relative to the first pass; the (n_lines, n_u)
+    ``v_mm`` (n_lines,) pick coordinate of each line relative to the first pass; ``du_mm`` the sample
+    spacing along the lines; the (n_lines, n_u)
     arrays: ``inside`` (on the part), ``ds_mm`` (arc length of the NL-surface each sample stands for,
     0 outside), ``tan_pick``, ``kappa_feed``, ``kappa_pick`` (NaN where unmeasured). ``runs``
     (n_lines,) material runs per line.
     """
 
     v_mm: np.ndarray
+    du_mm: float
     inside: np.ndarray
     ds_mm: np.ndarray
     tan_pick: np.ndarray
@@ -101,7 +101,8 @@ class LineSamples:
     runs: np.ndarray
 
 
-def sample_lines(deriv: SurfaceDerivatives, frame: RasterFrame, v_mm, u_max_mm: float) -> LineSamples:
+def sample_lines(deriv: SurfaceDerivatives, frame: RasterFrame, v_mm, u_max_mm: float,
+                 sample_nodes: float = SAMPLE_SPACING_NODES) -> LineSamples:
     """Sample the NL-surface geometry along lines of constant v in the planner's raster frame.
 
     Parameters
@@ -113,9 +114,11 @@ def sample_lines(deriv: SurfaceDerivatives, frame: RasterFrame, v_mm, u_max_mm: 
         Pick coordinates of the lines (0 = the first pass).
     u_max_mm : float, mm
         Length of the part along the feed.
+    sample_nodes : float
+        Spacing of the samples along each line, in grid spacings.
     """
     zm = deriv.nls.zmap
-    du = SAMPLE_SPACING_NODES * zm.spacing_mm
+    du = sample_nodes * zm.spacing_mm
     n_u = max(int(math.ceil(u_max_mm / du)) + 1, 2)
     u = du * np.arange(n_u)
     v = np.asarray(v_mm, dtype=float)
@@ -139,6 +142,7 @@ def sample_lines(deriv: SurfaceDerivatives, frame: RasterFrame, v_mm, u_max_mm: 
     runs = starts.sum(axis=1) + inside[:, 0]
     return LineSamples(
         v_mm=v,
+        du_mm=du,
         inside=inside,
         ds_mm=ds,
         tan_pick=np.abs(z_v),
@@ -193,9 +197,9 @@ class BandGeometry:
     tan_pick : (n_bands,) float
         Largest tan(alpha_p) in the band.
     tan_pick_scallop : (n_bands,) float
-        tan(alpha_p) at the band's ``SCALLOP_PERCENTILE``-th percentile.
+        tan(alpha_p) at the band's ``scallop_percentile``-th percentile.
     kappa_pick : (n_bands,) float, 1/mm
-        Pick curvature at the band's ``SCALLOP_PERCENTILE``-th percentile.
+        Pick curvature at the band's ``scallop_percentile``-th percentile.
     has_part : (n_bands,) bool
         Whether any sample line of the band crosses the part.
     u_max_mm, v_max_mm : float, mm
@@ -226,9 +230,9 @@ def _nanmax(a, floor):
     return max(float(np.max(a, initial=-np.inf)), floor)
 
 
-def _percentile(a, inside, floor):
+def _percentile(a, inside, q, floor):
     a = a[inside & np.isfinite(a)]
-    return max(float(np.percentile(a, SCALLOP_PERCENTILE)), floor) if a.size else floor
+    return max(float(np.percentile(a, q)), floor) if a.size else floor
 
 
 def _arc_bins(ds, kappa, n_bins):
@@ -257,7 +261,7 @@ def _arc_bins(ds, kappa, n_bins):
 
 
 def measure_bands(deriv: SurfaceDerivatives, angle_deg: float, n_bands: int, n_bins: int,
-                  fit_window_mm: float) -> BandGeometry:
+                  fit_window_mm: float, scallop_percentile: float = 90.0) -> BandGeometry:
     """Measure the per-band geometry of the NL-surface for passes along ``angle_deg``.
 
     Parameters
@@ -272,6 +276,8 @@ def measure_bands(deriv: SurfaceDerivatives, angle_deg: float, n_bands: int, n_b
         Curvature bins per band for the step-length histogram, >= 1.
     fit_window_mm : float, mm
         Span of the planner's circle fit (its largest: the lambda_max cap), for the unseen curvature.
+    scallop_percentile : float
+        Percentile (0, 100] of each band's cross-slope and cross-curvature samples the scallop model uses.
     """
     if int(n_bands) != n_bands or n_bands < 1:
         raise ParameterError(f"number of bands must be a whole number >= 1, got {n_bands!r}")
@@ -286,8 +292,8 @@ def measure_bands(deriv: SurfaceDerivatives, angle_deg: float, n_bands: int, n_b
     # Lines at the midpoints of per_band equal slices of each band.
     offsets = (np.arange(per_band) + 0.5) / per_band * band_w
     v_lines = (np.arange(n_bands)[:, None] * band_w + offsets[None, :]).ravel()
-    samples = sample_lines(deriv, frame, v_lines, u_max)
-    window = int(round(fit_window_mm / (SAMPLE_SPACING_NODES * h)))
+    samples = sample_lines(deriv, frame, v_lines, u_max, BAND_SAMPLE_NODES)
+    window = int(round(fit_window_mm / samples.du_mm))
     seen, unseen = fit_curvature(samples.kappa_feed, samples.inside, window)
     unseen = np.where(samples.kappa_feed * KINK_RADIUS_NODES * h < 1.0, unseen, 0.0)
     arc = np.zeros((n_bands, n_bins))
@@ -305,8 +311,8 @@ def measure_bands(deriv: SurfaceDerivatives, angle_deg: float, n_bands: int, n_b
         runs[b] = samples.runs[rows].mean()
         inside = samples.inside[rows]
         tan_p[b] = _nanmax(samples.tan_pick[rows], LEVEL_SLOPE)
-        tan_q[b] = _percentile(samples.tan_pick[rows], inside, LEVEL_SLOPE)
-        kap_p[b] = _percentile(samples.kappa_pick[rows], inside, FLAT_CURVATURE_PER_MM)
+        tan_q[b] = _percentile(samples.tan_pick[rows], inside, scallop_percentile, LEVEL_SLOPE)
+        kap_p[b] = _percentile(samples.kappa_pick[rows], inside, scallop_percentile, FLAT_CURVATURE_PER_MM)
     return BandGeometry(
         angle_deg=float(angle_deg),
         v_from_mm=np.arange(n_bands) * band_w,

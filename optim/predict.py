@@ -19,7 +19,7 @@ import numpy as np
 from nozzlepath.planner import MIN_STEP_CELLS, raster_frame
 from nozzlepath.toolpath import PlanParams
 
-from .geometry import SAMPLE_SPACING_NODES, PerimeterGeometry, SurfaceDerivatives, sample_lines
+from .geometry import PerimeterGeometry, SurfaceDerivatives, sample_lines
 from .model import chord_step_mm
 
 
@@ -113,7 +113,7 @@ def predict(
         per_run = np.add.reduceat(steps[row], starts) - 0.5 * (steps[row][starts] + steps[row][ends - 1])
         n_points += _points(per_run, step_min / params.lambda_max_mm)
         n_runs += int(starts.size)
-        du = (ends[-1] - starts[0]) * deriv.nls.zmap.spacing_mm * SAMPLE_SPACING_NODES
+        du = (ends[-1] - starts[0]) * lines.du_mm
         travel += du + 2.0 * lift_mm * starts.size
     extrude = float(lines.ds_mm.sum())
     if params.perimeters and perim.loops:

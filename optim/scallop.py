@@ -30,9 +30,9 @@ from nozzlepath.bead import bead_profile_mm
 #: Samples of the printed top per period across the passes.
 PERIOD_SAMPLES = 256
 #: Coarse scan of the spacing before the bisection: this many equal steps up to the width.
-SCAN_STEPS = 32
-#: Bisection steps after the scan (resolution width / SCAN_STEPS * 2^-30).
-BISECTION_STEPS = 30
+SCAN_STEPS = 16
+#: Bisection steps after the scan (resolution width / SCAN_STEPS * 2^-24).
+BISECTION_STEPS = 24
 
 
 def cusp_mm(spacing_mm, width_mm, height_mm, tan_pick, kappa_pick_per_mm):

@@ -30,6 +30,9 @@ from .scallop import cusp_mm, max_spacing_for_scallop
 
 DEFAULT_SCALLOP_MM = 0.1
 DEFAULT_ANGLE_STEP_DEG = 15.0
+#: Each band's cusp is held under --scallop at this percentile of its cross-slope: the simulator's scallop
+#: is a median over the part, and a band's steepest tenth is where its cusps peak.
+DEFAULT_SCALLOP_PERCENTILE = 90.0
 
 
 def _number(name, value, *, low=None, low_open=False, integer=False):
@@ -59,6 +62,9 @@ class TuneParams:
         Chord tolerance (the planner's tol), > 0.
     scallop_mm : float
         Largest predicted cusp between neighbouring beads, > 0.
+    scallop_percentile : float
+        The cusp is held under ``scallop_mm`` at this percentile (0, 100] of each band's cross-slope
+        and cross-curvature (100: everywhere; 50: the band's median, as the simulator's metric).
     min_spacing_mm : float or None
         Smallest pick spacing, > 0; None: half the width.
     lambda_cap_mm : float
@@ -90,6 +96,7 @@ class TuneParams:
     width_mm: float = 0.45
     tol_mm: float = 0.01
     scallop_mm: float = DEFAULT_SCALLOP_MM
+    scallop_percentile: float = DEFAULT_SCALLOP_PERCENTILE
     min_spacing_mm: float | None = None
     lambda_cap_mm: float = 2.0
     feed_mm_min: float = 1200.0
@@ -117,6 +124,10 @@ class TuneParams:
             s("min_spacing_mm", self.width_mm / 2.0)
         if self.min_spacing_mm > self.width_mm:
             raise ParameterError(f"min_spacing_mm must be <= width_mm = {self.width_mm}, got {self.min_spacing_mm}")
+        q = _number("scallop_percentile", self.scallop_percentile, low=0.0, low_open=True)
+        if q > 100.0:
+            raise ParameterError(f"scallop_percentile must be in (0, 100], got {q}")
+        s("scallop_percentile", q)
         s("max_spacing_ratio", _number("max_spacing_ratio", self.max_spacing_ratio, low=1.0))
         s("n_bands", _number("n_bands", self.n_bands, low=1, integer=True))
         s("n_bins", _number("n_bins", self.n_bins, low=1, integer=True))
@@ -262,6 +273,7 @@ class TuneResult:
             "status": sol.status,
             "params": {
                 "width_mm": p.width_mm, "tol_mm": p.tol_mm, "scallop_mm": p.scallop_mm,
+                "scallop_percentile": p.scallop_percentile,
                 "min_spacing_mm": p.min_spacing_mm, "lambda_cap_mm": p.lambda_cap_mm, "feed_mm_min": p.feed_mm_min,
                 "max_segments_per_s": p.max_segments_per_s, "max_spacing_ratio": p.max_spacing_ratio,
                 "n_bands": p.n_bands, "n_bins": p.n_bins, "pass_weight": p.pass_weight,
@@ -323,7 +335,8 @@ def tune(nls: NLSurface, params: TuneParams | None = None) -> TuneResult:
     candidates, best, solve_s = [], None, 0.0
     last_error = None
     for angle in params.candidate_angles():
-        geom = measure_bands(deriv, float(angle), params.n_bands, params.n_bins, params.lambda_cap_mm)
+        geom = measure_bands(deriv, float(angle), params.n_bands, params.n_bins, params.lambda_cap_mm,
+                             params.scallop_percentile)
         try:
             sol = model.solve(model_data(geom, perim, params, bead_h))
         except InfeasibleError as exc:
@@ -372,6 +385,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--tol", type=float, default=d.tol_mm, metavar="MM", help=f"chord tolerance (default {d.tol_mm})")
     g.add_argument("--scallop", type=float, default=d.scallop_mm, metavar="MM",
                    help=f"largest cusp between neighbouring beads (default {d.scallop_mm})")
+    g.add_argument("--scallop-percentile", type=float, default=d.scallop_percentile, metavar="Q",
+                   help="hold each band's cusp under --scallop at this percentile of its cross-slope "
+                        f"(default {d.scallop_percentile:g}; 100 = everywhere)")
     g.add_argument("--min-spacing", type=float, default=None, metavar="MM",
                    help="smallest pick spacing (default half the width)")
     g.add_argument("--lambda-cap", type=float, default=d.lambda_cap_mm, metavar="MM",
@@ -424,7 +440,8 @@ def params_from_args(args) -> TuneParams:
         except ValueError:
             raise ParameterError(f"--angle must be a number of degrees or 'auto', got {args.angle!r}") from None
     return TuneParams(
-        width_mm=args.width, tol_mm=args.tol, scallop_mm=args.scallop, min_spacing_mm=args.min_spacing,
+        width_mm=args.width, tol_mm=args.tol, scallop_mm=args.scallop,
+        scallop_percentile=args.scallop_percentile, min_spacing_mm=args.min_spacing,
         lambda_cap_mm=args.lambda_cap, feed_mm_min=args.feed, travel_feed_mm_min=args.travel_feed,
         max_segments_per_s=args.max_segments_per_s, max_spacing_ratio=args.max_ratio, n_bands=args.bands,
         n_bins=args.bins, pass_weight=args.pass_weight, angle_deg=angle, angle_step_deg=args.angle_step,

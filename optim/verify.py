@@ -65,17 +65,31 @@ def evaluate(nls: NLSurface, plan_params: PlanParams, machine: MachineParams, *,
     from nozzlepath.gcode import gcode_text
     from nozzlepath.gcode_read import parse_gcode
     from nozzlepath.planner import plan
-    from nozzlepath.simulate import simulate
+    from nozzlepath.simulate import SimulationParams, simulate
 
     tp = plan(nls, None, plan_params, progress=progress)
     text = gcode_text(tp, machine)
-    sim = simulate(parse_gcode(text, source="tuned plan"), nls.zmap).report["interior"]
+    sim_params = SimulationParams(offset_mm=machine.offset_mm, z_offset_mm=machine.z_offset_mm,
+                                  bead_width_mm=plan_params.width_mm,
+                                  filament_diameter_mm=nls.nozzle.filament_diameter_mm)
+    sim = simulate(parse_gcode(text, source="tuned plan"), nls.zmap, sim_params).report["interior"]
     n_short, shortest = short_steps(tp, min_step)
     return Measured(
         toolpath=tp, gcode=text, lines=tp.n_lines, runs=tp.n_passes, nl_points=tp.n_points,
         max_deviation_mm=tp.max_deviation_mm, scallop_mm=sim["scallop_mm"], rms_mm=sim["rms_mm"],
         short_steps=n_short, min_step_mm=shortest, print_time_s=tp.est_print_time_s(machine),
     )
+
+
+def tolerance_checks(measured: Measured, tol_mm: float, scallop_tol_mm: float) -> dict:
+    """name -> (measured, limit, met): the deviation, the simulated scallop and the short steps."""
+    m = measured
+    scallop_ok = m.scallop_mm is not None and m.scallop_mm <= scallop_tol_mm
+    return {
+        "deviation_mm": (m.max_deviation_mm, tol_mm, m.max_deviation_mm <= tol_mm * (1 + 1e-9)),
+        "scallop_mm": (m.scallop_mm, scallop_tol_mm, scallop_ok),
+        "short_steps": (m.short_steps, 0, m.short_steps == 0),
+    }
 
 
 def relative_error(predicted: float, actual: float) -> float:
@@ -104,13 +118,7 @@ class Verification:
 
     def tolerances(self) -> dict:
         """name -> (measured, limit, met)."""
-        m = self.measured
-        scallop_ok = m.scallop_mm is not None and m.scallop_mm <= self.scallop_tol_mm
-        return {
-            "deviation_mm": (m.max_deviation_mm, self.tol_mm, m.max_deviation_mm <= self.tol_mm * (1 + 1e-9)),
-            "scallop_mm": (m.scallop_mm, self.scallop_tol_mm, scallop_ok),
-            "short_steps": (m.short_steps, 0, m.short_steps == 0),
-        }
+        return tolerance_checks(self.measured, self.tol_mm, self.scallop_tol_mm)
 
     @property
     def prediction_ok(self) -> bool:

@@ -158,6 +158,7 @@ def test_cli_infeasible_exit_2_no_output(tmp_path, capsys):
 @pytest.mark.parametrize("flags, word", [
     (["--scallop", "0"], "scallop_mm"),
     (["--scallop", "nan"], "scallop_mm"),
+    (["--scallop-percentile", "101"], "scallop_percentile"),
     (["--width", "-1"], "width_mm"),
     (["--min-spacing", "1.0"], "min_spacing_mm"),
     (["--max-ratio", "0.5"], "max_spacing_ratio"),

@@ -32,7 +32,7 @@ zm = ZMap(z, h)
 if what == "ours":
     nl_surface(ZMap(z[:50, :50], h), noz)  # compile outside the timing (numba caches to disk)
 base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-t0 = time.perf_counter()
+t0, c0 = time.perf_counter(), time.process_time()
 if what == "ours":
     out = nl_surface(zm, noz).z_nl
 else:
@@ -43,11 +43,12 @@ else:
     cone = np.where(inside, -np.hypot(di, dj) * h * noz.cone_slope, 0.0)
     zz = z if rows >= n else z[: rows + 2 * r]
     out = grey_dilation(zz, footprint=inside, structure=cone, mode="constant", cval=-np.inf)
-dt = time.perf_counter() - t0
+dt, cpu = time.perf_counter() - t0, time.process_time() - c0
 if rows < n:
     dt *= n / rows  # the strip's rows each cost the same as a full map's
+    cpu *= n / rows
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(json.dumps({"seconds": dt, "peak_mb": peak / 1024, "extra_mb": (peak - base) / 1024}))
+print(json.dumps({"seconds": dt, "cpu_s": cpu, "peak_mb": peak / 1024, "extra_mb": (peak - base) / 1024}))
 """
 
 
@@ -65,21 +66,24 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--full", action="store_true", help="run grey_dilation on the full 2001 x 2001 map too")
     args = ap.parse_args(argv)
-    print(f"{'map':>11} {'h mm':>5} {'nozzle':>22} | {'ours s':>7} {'ours MB':>8} | {'grey_dil s':>10} "
-          f"{'grey MB':>8} | {'speed-up':>8}")
+    print(f"{'map':>11} {'h mm':>5} {'nozzle':>18} | {'ours s':>7} {'cpu s':>6} {'MB':>5} | {'grey_dil s':>10} "
+          f"{'cpu s':>7} {'MB':>5} | {'speed-up':>8}")
     for n, h in CASES:
         ours = measure(n, h, "ours")
         strip = None if (args.full or n <= 1001) else 200
         ref = measure(n, h, "scipy", rows=strip)
         note = " (est.)" if strip else ""
-        print(f"{n:>5}x{n:<5} {h:>5} {'cone 40 deg, 2 mm':>22} | {ours['seconds']:7.3f} {ours['extra_mb']:8.0f} | "
-              f"{ref['seconds']:10.2f} {ref['extra_mb']:8.0f} | {ref['seconds'] / ours['seconds']:7.0f}x{note}")
+        print(f"{n:>5}x{n:<5} {h:>5} {'cone 40 deg, 2 mm':>18} | {ours['seconds']:7.3f} {ours['cpu_s']:6.3f} "
+              f"{ours['extra_mb']:5.0f} | {ref['seconds']:10.2f} {ref['cpu_s']:7.2f} {ref['extra_mb']:5.0f} | "
+              f"{ref['seconds'] / ours['seconds']:7.0f}x{note}")
     n, h = CASES[-1]
     ours = measure(n, h, "ours", block=True)
-    print(f"{n:>5}x{n:<5} {h:>5} {'cone + ' + BLOCK[:13]:>22} | {ours['seconds']:7.3f} {ours['extra_mb']:8.0f} | "
-          f"{'n/a':>10} {'':>8} | {'':>8}")
-    print(f"\nours = nozzlepath.nl_surface (exact; numba threads: {os.environ.get('NUMBA_NUM_THREADS', 'all cores')}); "
-          "grey_dil = scipy.ndimage.grey_dilation with the cone as structuring function; MB = peak RSS growth.")
+    print(f"{n:>5}x{n:<5} {h:>5} {'cone + 20x16 block':>18} | {ours['seconds']:7.3f} {ours['cpu_s']:6.3f} "
+          f"{ours['extra_mb']:5.0f} | {'n/a':>10} {'':>7} {'':>5} |")
+    print(f"\nours = nozzlepath.nl_surface (exact; numba threads: {os.environ.get('NUMBA_NUM_THREADS', 'all cores')}, "
+          f"{os.cpu_count()} CPUs); grey_dil = scipy.ndimage.grey_dilation with the cone as structuring function "
+          "(one thread); s = wall, cpu s = process CPU time (all threads); MB = peak RSS growth; "
+          f"block = {BLOCK}.")
     print("(est.) = grey_dilation timed on a 200-row strip and scaled to the full map (its cost is the same per row).")
 
 

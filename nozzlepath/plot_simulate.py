@@ -68,8 +68,8 @@ def plot_simulation(zmap, result, path, *, title: str | None = None) -> None:
     plt.close(fig)
 
 
-def plot_error_maps(zmap, errors: dict, path, *, title: str | None = None) -> None:
-    """Write a PNG of several H - S maps side by side on one symmetric colour scale.
+def plot_error_maps(zmap, errors: dict, path, *, title: str | None = None, ncols: int = 4) -> None:
+    """Write a PNG of several H - S maps on one symmetric colour scale, ``ncols`` to a row.
 
     Parameters
     ----------
@@ -79,19 +79,29 @@ def plot_error_maps(zmap, errors: dict, path, *, title: str | None = None) -> No
         Panel title -> error map (NaN where uncovered or outside the part), in display order.
     path : str or path
         PNG to write (atomically).
+    title : str, optional
+        Figure title.
+    ncols : int
+        Panels per row (>= 1).
     """
     plt = _pyplot()
     x0, x1, y0, y1 = zmap.extent_mm
     ext = (x0, x1, y0, y1)
     n = len(errors)
-    fig, axes = plt.subplots(1, n, figsize=(3.6 * n + 1.2, 3.9), constrained_layout=True, squeeze=False)
+    cols = max(1, min(int(ncols), n))
+    rows = -(-n // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols + 1.2, 3.5 * rows + 0.5), constrained_layout=True,
+                             squeeze=False)
     lim = _error_limit(errors.values())
     im = None
-    for ax, (name, err) in zip(axes[0], errors.items(), strict=True):
+    flat = axes.ravel()
+    for ax, (name, err) in zip(flat, errors.items(), strict=False):
         im = ax.imshow(err, origin="lower", extent=ext, cmap="RdBu_r", vmin=-lim, vmax=lim)
         ax.set_title(name, fontsize=9)
         _axes_labels(ax)
-    fig.colorbar(im, ax=list(axes[0]), shrink=0.85, label="H - S (mm)")
+    for ax in flat[n:]:
+        ax.set_visible(False)
+    fig.colorbar(im, ax=list(flat[:n]), shrink=0.85, label="H - S (mm)")
     if title:
         fig.suptitle(title)
     save_figure_atomic(fig, path)

@@ -7,8 +7,8 @@ raster-frame origin and direction) and the search's scratch space. Single-point 
 planner (and the Gymnasium env) can evaluate the paper's rule point by point.
 
 Heights are ``NLSurface.height_at``: max of the bilinear grid ITO and the exact C-space of the
-samples. Between samples a check along a line uses the C-space's Lipschitz constant in the
-cone's range, cot(half-angle) (``cspace-notes.md``), to bound what lies between its samples.
+samples. Between samples a check along a line bounds the exact C-space by its supremum over
+each gap (the pyramid's segment search), which holds across its ripples and jumps too.
 """
 
 from __future__ import annotations
@@ -19,13 +19,13 @@ import numba
 import numpy as np
 
 from .cspace import NLSurface
-from .pyramid import _STACK, _kernel_params, _search
+from .pyramid import _STACK, _kernel_params, _search, _search_segment
 
 # A line is sampled at most this many grid spacings apart (the issue: at most h/2).
 SAMPLE_CELLS = 0.5
-# Intervals between samples are bisected while the Lipschitz bound could exceed the threshold,
-# down to this many grid spacings.
-REFINE_CELLS = 1.0 / 64.0
+# Gaps between samples are bisected while a gouge above the threshold is not ruled out, down to
+# this many grid spacings.
+REFINE_CELLS = 1.0 / 1024.0
 _EDGE_EPS = 1e-9
 
 
@@ -38,11 +38,6 @@ def field(nls: NLSurface, origin_mm=(0.0, 0.0), angle_deg: float = 0.0) -> tuple
     # The exact search's scratch space, shared by every call (these kernels run serially).
     scratch = (np.empty((3, _STACK), np.int64), np.empty(_STACK, np.float64))
     return (nls.z_nl, zm.z, *nls._pyr, _kernel_params(nls.nozzle, zm.spacing_mm), geo, scratch)
-
-
-def lipschitz(nls: NLSurface) -> float:
-    """Largest slope (mm/mm) of the C-space in the cone's range: cot(half-angle)."""
-    return nls.nozzle.cone_slope
 
 
 @numba.njit(cache=True)
@@ -92,40 +87,80 @@ def frame_xy(fld, u, v):
 
 
 @numba.njit(cache=True)
-def _refine(fld, x0, y0, z0, dx, dy, dz, ta, tb, da, db, sign, best, slope, stop, min_len, length):
-    """Bisect [ta, tb] (fractions of the line) while the Lipschitz bound on sign*d could beat max(best, stop)."""
-    st_a = np.empty(128)
-    st_b = np.empty(128)
-    st_da = np.empty(128)
-    st_db = np.empty(128)
-    sp = 0
-    st_a[0], st_b[0], st_da[0], st_db[0] = ta, tb, da, db
+def _refine_gouge(fld, x0, y0, z0, dx, dy, dz, ta, tb, best, stop, min_len, length):
+    """Largest gouge on [ta, tb] (fractions of the line) as far as it can beat max(best, stop).
+
+    A piece is settled when the exact supremum of the C-space over it (``pyramid._search_segment``,
+    true across jumps) minus the line's lowest point cannot beat ``max(best, stop)``; otherwise it
+    is bisected, down to ``min_len`` mm, where the bound itself is taken (never under-reported).
+    """
+    z_nl, _, pyr, offs, shapes, kp, geo, scratch = fld
+    h = geo[2]
+    st_a = np.empty(64)
+    st_b = np.empty(64)
+    st_a[0], st_b[0] = ta, tb
     sp = 1
     while sp > 0:
         sp -= 1
-        a, b, fa, fb = st_a[sp], st_b[sp], st_da[sp], st_db[sp]
-        span = (b - a) * length
-        bound = 0.5 * (fa + fb) + 0.5 * slope * span
-        if bound <= best or bound <= stop or span < min_len or sp > 125:
+        a, b = st_a[sp], st_b[sp]
+        low = z0 + (a if dz >= 0.0 else b) * dz
+        seed = low + max(best, stop)
+        sup = _search_segment(pyr, offs, shapes, (y0 + a * dy - geo[1]) / h, (x0 + a * dx - geo[0]) / h,
+                              (y0 + b * dy - geo[1]) / h, (x0 + b * dx - geo[0]) / h, seed, kp)
+        if sup <= seed:
+            continue
+        if (b - a) * length < min_len or sp > 60:
+            best = max(best, sup - low)
             continue
         m = 0.5 * (a + b)
-        fm = sign * (height(fld, x0 + m * dx, y0 + m * dy) - (z0 + m * dz))
-        if fm > best:
-            best = fm
-        st_a[sp], st_b[sp], st_da[sp], st_db[sp] = a, m, fa, fm
-        st_a[sp + 1], st_b[sp + 1], st_da[sp + 1], st_db[sp + 1] = m, b, fm, fb
+        best = max(best, height(fld, x0 + m * dx, y0 + m * dy) - (z0 + m * dz))
+        st_a[sp], st_b[sp] = a, m
+        st_a[sp + 1], st_b[sp + 1] = m, b
         sp += 2
     return best
 
 
 @numba.njit(cache=True)
-def line_dev(fld, x0, y0, z0, x1, y1, z1, lip, stop):
+def _bilinear_critical(z_nl, gi0, gj0, dgi, dgj, dz_t, ta, tb):
+    """Where on [ta, tb] (one grid cell) bilinear(z_nl) - line has its interior extremum; -1 if none.
+
+    Along a line the bilinear patch is a quadratic in t: its t^2 coefficient is the cell's twist
+    times dgi * dgj; ``dz_t`` is the line's dz per unit t.
+    """
+    ny, nx = z_nl.shape
+    tm = 0.5 * (ta + tb)
+    gi = min(max(gi0 + tm * dgi, 0.0), ny - 1.0)
+    gj = min(max(gj0 + tm * dgj, 0.0), nx - 1.0)
+    i0 = min(int(math.floor(gi)), ny - 2)
+    j0 = min(int(math.floor(gj)), nx - 2)
+    c00, c01, c10, c11 = z_nl[i0, j0], z_nl[i0, j0 + 1], z_nl[i0 + 1, j0], z_nl[i0 + 1, j0 + 1]
+    twist = c00 - c01 - c10 + c11
+    q = twist * dgi * dgj
+    if q == 0.0 or not q == q:
+        return -1.0
+    fi = gi0 + ta * dgi - i0
+    fj = gj0 + ta * dgj - j0
+    slope = ((c10 - c00) * (1 - fj) + (c11 - c01) * fj) * dgi + ((c01 - c00) * (1 - fi) + (c11 - c10) * fi) * dgj
+    s = -(slope - dz_t) / (2.0 * q)
+    if 0.0 < s < tb - ta:
+        return ta + s
+    return -1.0
+
+
+@numba.njit(cache=True)
+def line_dev(fld, x0, y0, z0, x1, y1, z1, stop):
     """(gouge, float) in mm of the straight line p0 -> p1 against the NL-surface (both >= 0).
 
-    Sampled at most ``SAMPLE_CELLS`` grid spacings apart; where the Lipschitz bound (``lip`` plus
-    the line's own slope) says a gap between samples could exceed ``stop``, it is bisected.
+    The NL-surface (``height``) is evaluated at samples at most ``SAMPLE_CELLS`` grid spacings
+    apart, at every crossing of a grid line and at each cell's interior extremum of the bilinear
+    part against the line, so the bilinear part is followed exactly (it is a quadratic in each
+    cell). The exact C-space (the collision reference) can rise in ripples and jumps between
+    those points: each gap between samples is settled by its exact supremum and bisected where
+    a gouge above ``stop`` is not ruled out (:func:`_refine_gouge`). Gouges are never
+    under-reported; a float between points where the exact part takes over may be.
     """
-    h = fld[6][2]
+    geo = fld[6]
+    h = geo[2]
     dx = x1 - x0
     dy = y1 - y0
     dz = z1 - z0
@@ -134,42 +169,37 @@ def line_dev(fld, x0, y0, z0, x1, y1, z1, lip, stop):
         hz = height(fld, x0, y0)
         return max(0.0, hz - min(z0, z1)), max(0.0, max(z0, z1) - hz)
     n = max(1, int(math.ceil(length / (SAMPLE_CELLS * h))))
-    d = np.empty(n + 1)
+    gi0 = (y0 - geo[1]) / h
+    gj0 = (x0 - geo[0]) / h
+    dgi = dy / h
+    dgj = dx / h
+    # Candidate parameters: samples, grid-line crossings, per-cell critical points.
+    cuts = [k / n for k in range(n + 1)]
+    for g0, dg in ((gi0, dgi), (gj0, dgj)):
+        if dg != 0.0:
+            lo = min(g0, g0 + dg)
+            hi = max(g0, g0 + dg)
+            for c in range(int(math.ceil(lo)), int(math.floor(hi)) + 1):
+                t = (c - g0) / dg
+                if 0.0 < t < 1.0:
+                    cuts.append(t)
+    cuts.sort()
+    ts = [0.0]
+    for k in range(1, len(cuts)):
+        ta = cuts[k - 1]
+        tb = cuts[k]
+        if tb - ta > 1e-12:
+            tc = _bilinear_critical(fld[0], gi0, gj0, dgi, dgj, dz, ta, tb)
+            if tc > 0.0:
+                ts.append(tc)
+            ts.append(tb)
     gouge = 0.0
     flt = 0.0
-    for k in range(n + 1):
-        t = k / n
-        d[k] = height(fld, x0 + t * dx, y0 + t * dy) - (z0 + t * dz)
-        gouge = max(gouge, d[k])
-        flt = max(flt, -d[k])
-    slope = lip + abs(dz) / length
+    for t in ts:
+        d = height(fld, x0 + t * dx, y0 + t * dy) - (z0 + t * dz)
+        gouge = max(gouge, d)
+        flt = max(flt, -d)
     min_len = REFINE_CELLS * h
     for k in range(n):
-        ta = k / n
-        tb = (k + 1) / n
-        gouge = _refine(fld, x0, y0, z0, dx, dy, dz, ta, tb, d[k], d[k + 1], 1.0, gouge, slope, stop, min_len, length)
-        flt = _refine(fld, x0, y0, z0, dx, dy, dz, ta, tb, -d[k], -d[k + 1], -1.0, flt, slope, stop, min_len, length)
+        gouge = _refine_gouge(fld, x0, y0, z0, dx, dy, dz, k / n, (k + 1) / n, gouge, stop, min_len, length)
     return gouge, flt
-
-
-@numba.njit(cache=True)
-def max_height_along(fld, x0, y0, x1, y1, lip):
-    """An upper bound (mm) of the NL-surface along the XY segment p0 -> p1: sampled maximum + Lipschitz margin.
-
-    Each sample's exact search is seeded with the running maximum, so it only has to look for
-    samples above what is already known (the bilinear part is taken at every sample as well).
-    """
-    z_nl, _, pyr, offs, shapes, kp, geo, scratch = fld
-    h = geo[2]
-    length = math.hypot(x1 - x0, y1 - y0)
-    n = max(1, int(math.ceil(length / (SAMPLE_CELLS * h))))
-    best = -np.inf
-    for k in range(n + 1):
-        t = k / n
-        gi = (y0 + t * (y1 - y0) - geo[1]) / h
-        gj = (x0 + t * (x1 - x0) - geo[0]) / h
-        b = bilinear1(z_nl, gi, gj)
-        if b > best:
-            best = b
-        best = _search(pyr, offs, shapes, gi, gj, best, kp, scratch[0], scratch[1])
-    return best + 0.5 * lip * length / n

@@ -173,13 +173,13 @@ def step_rule(nls: NLSurface, frame: RasterFrame, u_mm, v_mm, params: PlanParams
 def line_deviation(nls: NLSurface, p0_mm, p1_mm, *, stop_mm: float = 0.0) -> tuple[float, float]:
     """(gouge_mm, float_mm): how far the straight NL-line p0 -> p1 dips below / floats above the NL-surface.
 
-    Sampled at most h/2 apart; between samples the C-space's Lipschitz bound (cot of the
-    half-angle) decides where to bisect further, down to h/64, wherever the gap could exceed
-    ``stop_mm`` (0: everywhere it could beat the maximum found so far, the most accurate).
-    Both values are >= 0 (mm).
+    Sampled at most h/2 apart; each gap between samples is settled by the exact supremum of the
+    C-space over it and bisected, down to h/64, wherever a gouge above ``stop_mm`` is not ruled
+    out (0: wherever it could beat the maximum found so far, the most accurate; the planner
+    passes its tol, which is faster). Never under-reports a gouge; both values are >= 0 (mm).
     """
     (x0, y0, z0), (x1, y1, z1) = (tuple(float(c) for c in p) for p in (p0_mm, p1_mm))
-    g, f = nlfield.line_dev(nlfield.field(nls), x0, y0, z0, x1, y1, z1, nlfield.lipschitz(nls), float(stop_mm))
+    g, f = nlfield.line_dev(nlfield.field(nls), x0, y0, z0, x1, y1, z1, float(stop_mm))
     return float(g), float(f)
 
 
@@ -259,7 +259,7 @@ def perimeter_loops(zmap: ZMap) -> list[np.ndarray]:
 
 
 @numba.njit(cache=True)
-def _march(fld, u_start, length, v, dirn, lam_max, tol, width, lip, step_min, out_s, out_z, out_brk):
+def _march(fld, u_start, length, v, dirn, lam_max, tol, width, step_min, out_s, out_z, out_brk):
     """Walk one segment with the step rule and the line check; returns counts and extremes.
 
     Fills ``out_s`` (distance along the feed from the start), ``out_z`` (NL height) and ``out_brk``
@@ -289,7 +289,7 @@ def _march(fld, u_start, length, v, dirn, lam_max, tol, width, lip, step_min, ou
             s1 = s + ds
             x1, y1 = nlfield.frame_xy(fld, u_start + dirn * s1, v)
             z1 = nlfield.height(fld, x1, y1)
-            g, f = nlfield.line_dev(fld, x, y, z, x1, y1, z1, lip, tol)
+            g, f = nlfield.line_dev(fld, x, y, z, x1, y1, z1, tol)
             dev = max(g, f)
             if dev <= tol:
                 break
@@ -333,7 +333,6 @@ class _Walker:
 
     def __init__(self, nls: NLSurface, params: PlanParams):
         self.nls, self.p = nls, params
-        self.lip = nlfield.lipschitz(nls)
         self.step_min = MIN_STEP_CELLS * nls.zmap.spacing_mm
         self.splits = self.breaks = 0
         self.gouge = self.float = 0.0
@@ -344,7 +343,7 @@ class _Walker:
         out_s, out_z, out_brk = np.empty(cap), np.empty(cap), np.zeros(cap, np.bool_)
         p = self.p
         n, cmin, ns, nb, g, f = _march(fld, start, length, v, dirn, p.lambda_max_mm, p.tol_mm, p.width_mm,
-                                       self.lip, self.step_min, out_s, out_z, out_brk)
+                                       self.step_min, out_s, out_z, out_brk)
         self.splits, self.breaks = self.splits + ns, self.breaks + nb
         self.gouge, self.float = max(self.gouge, g), max(self.float, f)
         geo = fld[6]
@@ -451,7 +450,7 @@ def plan(surface, nozzle: Nozzle | None = None, params: PlanParams | None = None
     safe_z = float(np.nanmax(nls.z_nl)) + params.clearance_mm
     travels = [approach(passes[0].points[0], safe_z)]
     for p, q in zip(passes[:-1], passes[1:], strict=True):
-        travels.append(travel_between(fld, walker.lip, p.points[-1], q.points[0], params.clearance_mm))
+        travels.append(travel_between(nls, p.points[-1], q.points[0], params.clearance_mm))
     travels.append(lift_off(passes[-1].points[-1], safe_z))
     return Toolpath(
         passes=tuple(passes), travels=tuple(travels), params=params, extrusion=extrusion,

@@ -2,26 +2,26 @@
 
 The NL-surface is the C-space of the whole nozzle (cone, shoulder, block): above it the nozzle
 touches nothing. A vertical move up from an NL-point stays above it; the straight XY move is
-made at the largest NL-surface height along it (sampled every h/2, plus the C-space's Lipschitz
-margin between samples, so it is an upper bound) plus the clearance; then it descends vertically.
+made at the exact supremum of the C-space along it (``NLSurface.max_along``, true across posts
+and the block's footprint) plus the clearance; then it descends vertically.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from . import nlfield
+from .cspace import NLSurface
 
 
-def safe_height_mm(fld, lip: float, a_mm, b_mm, clearance_mm: float) -> float:
-    """Height (mm) at which the straight XY move a -> b clears the NL-surface (and both ends) by ``clearance_mm``."""
-    top = nlfield.max_height_along(fld, float(a_mm[0]), float(a_mm[1]), float(b_mm[0]), float(b_mm[1]), lip)
-    return float(max(top, a_mm[2], b_mm[2])) + clearance_mm
+def safe_height_mm(nls: NLSurface, a_mm, b_mm, clearance_mm: float) -> float:
+    """Height (mm) at which the straight XY move a -> b clears the C-space (and both ends) by ``clearance_mm``."""
+    top = nls.max_along(float(a_mm[0]), float(a_mm[1]), float(b_mm[0]), float(b_mm[1]))
+    return float(np.nanmax([top, a_mm[2], b_mm[2]])) + clearance_mm
 
 
-def travel_between(fld, lip: float, a_mm, b_mm, clearance_mm: float) -> np.ndarray:
+def travel_between(nls: NLSurface, a_mm, b_mm, clearance_mm: float) -> np.ndarray:
     """(4, 3) polyline (mm): a, above a, above b, b at the safe height of :func:`safe_height_mm`."""
-    z = safe_height_mm(fld, lip, a_mm, b_mm, clearance_mm)
+    z = safe_height_mm(nls, a_mm, b_mm, clearance_mm)
     return np.array([a_mm, (a_mm[0], a_mm[1], z), (b_mm[0], b_mm[1], z), b_mm], dtype=np.float64)
 
 

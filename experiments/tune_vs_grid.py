@@ -9,8 +9,10 @@ deviation <= ``--tol``, the simulated scallop (``interior.scallop_mm``) <= ``--s
 step shorter than feed / ``--max-segments-per-s`` (a run's last step excepted). The cost of a setting
 is the tuner's objective measured on the real toolpath: NL-points + ``--pass-weight`` * raster lines.
 
-* Tuner: ``optim.tune.tune`` with ``--angle auto`` (every ``--tuner-angle-step`` degrees), then one
-  planner + simulator run of its choice to measure its real cost and check the tolerances.
+* Tuner: ``optim.tune.tune`` with ``--angle auto`` (every ``--tuner-angle-step`` degrees), at each
+  ``--tuner-percentiles`` (its ``--scallop-percentile``: 90 is its default, 50 holds each band's median
+  cusp under the tolerance, as the simulator's metric is a median), then one planner + simulator run
+  of its choice to measure its real cost and check the tolerances.
 * Grid: every (uniform spacing, lambda_max, angle) of ``--spacings`` x ``--lambdas`` x ``--angles``,
   each one planner + simulator run; the cheapest setting that meets the tolerances.
 
@@ -30,6 +32,7 @@ import platform
 import shlex
 import sys
 import time
+from dataclasses import replace
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
@@ -71,7 +74,8 @@ def main(argv=None) -> int:
     p.add_argument("--out", default=os.path.join(ROOT, "experiments", "results"))
     p.add_argument("--tol", type=float, default=0.01)
     p.add_argument("--scallop", type=float, default=0.1)
-    p.add_argument("--scallop-percentile", type=float, default=90.0)
+    p.add_argument("--tuner-percentiles", type=_floats, default=_floats("90,50"),
+                   help="run the tuner at each --scallop-percentile (the first is its default)")
     p.add_argument("--max-segments-per-s", type=float, default=200.0)
     p.add_argument("--pass-weight", type=float, default=10.0)
     p.add_argument("--spacings", type=_floats, default=_floats("0.30,0.33,0.36,0.39,0.42,0.45"))
@@ -81,8 +85,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     from tqdm import tqdm
 
-    params = TuneParams(tol_mm=args.tol, scallop_mm=args.scallop, scallop_percentile=args.scallop_percentile,
-                        max_segments_per_s=args.max_segments_per_s,
+    params = TuneParams(tol_mm=args.tol, scallop_mm=args.scallop, max_segments_per_s=args.max_segments_per_s,
                         pass_weight=args.pass_weight, angle_deg=None, angle_step_deg=args.tuner_angle_step)
     machine = params.machine()
     m_step = min_step_mm(params.feed_mm_min, params.max_segments_per_s)
@@ -91,11 +94,14 @@ def main(argv=None) -> int:
         name = os.path.splitext(os.path.basename(path))[0]
         nls = nl_surface(load_zmap(path), Nozzle())
 
-        t0 = time.perf_counter()
-        result = tune(nls, params)
-        t_tune = time.perf_counter() - t0
-        mine = evaluate(nls, result.plan_params(), machine, min_step=m_step)
-        mine_ok = all(ok for _, _, ok in tolerance_checks(mine, args.tol, args.scallop).values())
+        tuned = []
+        for q in args.tuner_percentiles:
+            t0 = time.perf_counter()
+            result = tune(nls, replace(params, scallop_percentile=q))
+            t_tune = time.perf_counter() - t0
+            mine = evaluate(nls, result.plan_params(), machine, min_step=m_step)
+            mine_ok = all(ok for _, _, ok in tolerance_checks(mine, args.tol, args.scallop).values())
+            tuned.append((q, result, t_tune, mine, mine_ok))
 
         best = None
         grid = [(s, lam, ang) for ang in args.angles for lam in args.lambdas for s in args.spacings]
@@ -114,28 +120,30 @@ def main(argv=None) -> int:
             if ok and (best is None or cost < best[0]):
                 best = (cost, s, lam, ang, m)
         t_grid = time.perf_counter() - t0
-        spacing = result.solution.pick_spacing_mm
-        cost = mine.cost(args.pass_weight)
-        row = {
-            "surface": name,
-            "tuner_angle_deg": result.angle_deg,
-            "tuner_lambda_max_mm": round(result.lambda_max_mm, 4),
-            "tuner_spacing_mm": f"{spacing.min():.3f}-{spacing.max():.3f}",
-            "tuner_predicted_cost": result.prediction.nl_points + args.pass_weight * result.prediction.lines,
-            "tuner_cost": cost,
-            "tuner_scallop_mm": round(mine.scallop_mm, 4),
-            "tuner_feasible": mine_ok,
-            "tuner_s": round(t_tune, 2),
-            "grid_runs": len(grid),
-            "grid_best": "none feasible" if best is None else f"s={best[1]:g} lambda={best[2]:g} angle={best[3]:g}",
-            "grid_cost": None if best is None else best[0],
-            "grid_scallop_mm": None if best is None else round(best[4].scallop_mm, 4),
-            "grid_s": round(t_grid, 1),
-            "tuner_vs_grid_pct": None if best is None else round(100.0 * (cost / best[0] - 1), 2),
-            "time_ratio_pct": round(100.0 * t_tune / t_grid, 2),
-        }
-        summary.append(row)
-        print(" ".join(f"{k}={v}" for k, v in row.items()), flush=True)
+        for q, result, t_tune, mine, mine_ok in tuned:
+            spacing = result.solution.pick_spacing_mm
+            cost = mine.cost(args.pass_weight)
+            row = {
+                "surface": name,
+                "tuner_scallop_percentile": q,
+                "tuner_angle_deg": result.angle_deg,
+                "tuner_lambda_max_mm": round(result.lambda_max_mm, 4),
+                "tuner_spacing_mm": f"{spacing.min():.3f}-{spacing.max():.3f}",
+                "tuner_predicted_cost": result.prediction.nl_points + args.pass_weight * result.prediction.lines,
+                "tuner_cost": cost,
+                "tuner_scallop_mm": round(mine.scallop_mm, 4),
+                "tuner_feasible": mine_ok,
+                "tuner_s": round(t_tune, 2),
+                "grid_runs": len(grid),
+                "grid_best": "none feasible" if best is None else f"s={best[1]:g} lambda={best[2]:g} angle={best[3]:g}",
+                "grid_cost": None if best is None else best[0],
+                "grid_scallop_mm": None if best is None else round(best[4].scallop_mm, 4),
+                "grid_s": round(t_grid, 1),
+                "tuner_vs_grid_pct": None if best is None else round(100.0 * (cost / best[0] - 1), 2),
+                "time_ratio_pct": round(100.0 * t_tune / t_grid, 2),
+            }
+            summary.append(row)
+            print(" ".join(f"{k}={v}" for k, v in row.items()), flush=True)
 
     os.makedirs(args.out, exist_ok=True)
     keys = list(summary[0])
@@ -152,13 +160,15 @@ def main(argv=None) -> int:
         f"segments/s). Cost = NL-points + {args.pass_weight:g} * passes, measured on the planner's toolpath. "
         f"Grid: spacings {args.spacings} x lambda_max {args.lambdas} x angles {args.angles}.",
         "",
-        "| surface | tuner: angle, lambda_max, spacing | predicted cost | tuner cost | tuner scallop | meets tol | "
+        "| surface | tuner percentile | tuner: angle, lambda_max, spacing | "
+        "predicted cost | tuner cost | tuner scallop | meets tol | "
         "tuner s | grid best | grid cost | grid scallop | grid s (runs) | tuner vs grid | tuner time / grid time |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in summary:
         md.append(
-            f"| {r['surface']} | {r['tuner_angle_deg']:g} deg, {r['tuner_lambda_max_mm']:g} mm, "
+            f"| {r['surface']} | {r['tuner_scallop_percentile']:g} | {r['tuner_angle_deg']:g} deg, "
+            f"{r['tuner_lambda_max_mm']:g} mm, "
             f"{r['tuner_spacing_mm']} mm "
             f"| {r['tuner_predicted_cost']:.0f} | {r['tuner_cost']:.0f} | {r['tuner_scallop_mm']} | "
             f"{'yes' if r['tuner_feasible'] else 'NO'} | {r['tuner_s']} | {r['grid_best']} | {r['grid_cost']} | "

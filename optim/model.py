@@ -152,8 +152,8 @@ def check_feasible(data: ModelData) -> None:
             f"above the lambda_max cap {data.lambda_cap_mm:.4f} mm; lower --feed or raise the cap",
             "segment_rate",
         )
-    chord = np.sqrt(8.0 * data.tol_mm / np.maximum(data.kappa_feed, TINY))
-    unseen = np.sqrt(8.0 * data.tol_mm / np.maximum(data.kappa_unseen, TINY))
+    chord = chord_step_mm(data.kappa_feed, data.tol_mm)
+    unseen = chord_step_mm(data.kappa_unseen, data.tol_mm)
     for name, limit in (("chord", chord), ("chord_unseen", unseen)):
         limit = np.where(data.has_part[:, None] if limit.ndim == 2 else data.has_part, limit, np.inf)
         worst = float(np.min(limit))

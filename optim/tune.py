@@ -315,8 +315,10 @@ class TuneResult:
         return "\n".join(lines)
 
 
-def tune(nls: NLSurface, params: TuneParams | None = None) -> TuneResult:
+def tune(nls: NLSurface, params: TuneParams | None = None, *, progress: bool = False) -> TuneResult:
     """Choose the raster angle, lambda_max and pick spacing per band for ``nls``.
+
+    ``progress`` shows a tqdm bar over the candidate angles on stderr (only when it is a terminal).
 
     Raises
     ------
@@ -334,7 +336,11 @@ def tune(nls: NLSurface, params: TuneParams | None = None) -> TuneResult:
     model = TuneModel(params.n_bands, params.n_bins)
     candidates, best, solve_s = [], None, 0.0
     last_error = None
-    for angle in params.candidate_angles():
+    from tqdm import tqdm
+
+    angles = params.candidate_angles()
+    for angle in tqdm(angles, desc="tune", unit="angle", file=sys.stderr,
+                      disable=not (progress and len(angles) > 1 and sys.stderr.isatty())):
         geom = measure_bands(deriv, float(angle), params.n_bands, params.n_bins, params.lambda_cap_mm,
                              params.scallop_percentile)
         try:
@@ -425,7 +431,7 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--json", metavar="OUT.json", help="write the result under the documented keys")
     o.add_argument("--plan", metavar="OUT.gcode",
                    help="run the planner with the chosen values, write its G-code, check prediction and tolerances")
-    o.add_argument("--quiet", action="store_true", help="no progress bar")
+    o.add_argument("--quiet", action="store_true", help="no progress bars")
     return p
 
 
@@ -465,7 +471,7 @@ def run(args) -> int:
     report = check_printability(nls, params.tol_mm, suggest_nozzle=False)
     if not report.printable and not args.allow_unprintable:
         raise UnprintableError(report.summary(), report)
-    result = tune(nls, params)
+    result = tune(nls, params, progress=not args.quiet)
     print(result.table())
     out = result.to_dict()
     out["printable"] = bool(report.printable)

@@ -1,0 +1,1 @@
+python experiments/tune_vs_grid.py

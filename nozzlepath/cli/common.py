@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..errors import InputError, NozzlePathError, UnprintableError
+from ..errors import InputError, NozzlePathError, ParameterError, UnprintableError
 from ..nozzle import Nozzle, load_nozzle, nozzle_from_mapping
 from ..zmap import load_zmap
 
@@ -61,3 +61,14 @@ def run_guarded(func, args) -> int:
     except NozzlePathError as exc:
         print(f"nozzlepath: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+
+
+def parse_xy(text, flag: str) -> tuple[float, float]:
+    """'110,90' -> (110.0, 90.0) mm; ParameterError naming ``flag`` otherwise."""
+    parts = str(text).replace(" ", "").split(",")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        return float(parts[0]), float(parts[1])
+    except ValueError:
+        raise ParameterError(f"{flag} must be two numbers X,Y in mm, got {text!r}") from None

@@ -7,7 +7,7 @@ import os
 from ..errors import ParameterError
 from ..fileio import write_json_atomic
 from ..toolpath import EXTRUSION_MODELS, PATTERNS, ExtrusionParams, MachineParams, PlanParams
-from .common import EXIT_OK, add_nozzle_args, add_surface_args, nozzle_from_args, surface_from_args
+from .common import EXIT_OK, add_nozzle_args, add_surface_args, nozzle_from_args, parse_xy, surface_from_args
 from .paths import require_suffix
 
 _P, _M = PlanParams(), MachineParams()
@@ -65,16 +65,6 @@ def add_parser(sub):
     return p
 
 
-def _pair(text, flag):
-    parts = str(text).replace(" ", "").split(",")
-    try:
-        if len(parts) != 2:
-            raise ValueError
-        return float(parts[0]), float(parts[1])
-    except ValueError:
-        raise ParameterError(f"{flag} must be two numbers written X,Y in mm, got {text!r}") from None
-
-
 def _schedule(text):
     if text is None:
         return None
@@ -108,7 +98,7 @@ def params_from_args(args):
     extrusion = ExtrusionParams(model=args.extrusion, flow=args.flow, bead_height_mm=args.bead_height)
     machine = MachineParams(
         feed_mm_min=args.feed, travel_feed_mm_min=args.travel_feed, retract_mm=args.retract,
-        relative_e=args.relative_e, offset_mm=_pair(args.offset, "--offset") if args.offset else (0.0, 0.0),
+        relative_e=args.relative_e, offset_mm=parse_xy(args.offset, "--offset") if args.offset else (0.0, 0.0),
         z_offset_mm=args.z_offset, header=_read_text(args.header, "--header"),
         footer=_read_text(args.footer, "--footer"),
     )

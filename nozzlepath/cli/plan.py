@@ -11,6 +11,7 @@ from .common import EXIT_OK, add_nozzle_args, add_surface_args, nozzle_from_args
 from .paths import require_suffix
 
 _P, _M = PlanParams(), MachineParams()
+_pair = parse_xy  # the X,Y flag parser under the name ``cli.simulate`` imports it by
 
 
 def add_parser(sub):

@@ -33,6 +33,7 @@ from scipy import ndimage
 from .bead import EDGE_EPS_MM, bead_height_mm, edge_drop_mm, max_bead_area_mm2
 from .errors import GCodeError, ParameterError
 from .gcode_read import Moves
+from .toolpath import _number, _pair
 from .zmap import ZMap
 
 #: Bead width (mm) where neither an option nor a ``;WIDTH:`` annotation gives one: PrusaSlicer's
@@ -45,25 +46,7 @@ _CHUNK = 131072
 
 
 def _positive_or_none(name, value):
-    if value is None:
-        return None
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a number in mm, got {value!r}") from None
-    if not math.isfinite(v) or v <= 0:
-        raise ParameterError(f"{name} must be finite and > 0 mm, got {value!r}")
-    return v
-
-
-def _finite(name, value):
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a number in mm, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ParameterError(f"{name} must be finite, got {value!r}")
-    return v
+    return None if value is None else _number(name, value, low=0.0, low_open=True)
 
 
 @dataclass(frozen=True)
@@ -96,26 +79,16 @@ class SimulationParams:
 
     def __post_init__(self):
         s = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
-        try:
-            ox, oy = self.offset_mm
-        except (TypeError, ValueError):
-            raise ParameterError(f"offset must be two numbers X,Y in mm, got {self.offset_mm!r}") from None
-        s("offset_mm", (_finite("offset x", ox), _finite("offset y", oy)))
-        s("z_offset_mm", _finite("z offset", self.z_offset_mm))
+        s("offset_mm", _pair("offset", self.offset_mm))
+        s("z_offset_mm", _number("z offset", self.z_offset_mm))
         w = _positive_or_none("bead width", self.bead_width_mm)
         h = _positive_or_none("bead height", self.bead_height_mm)
         if w is not None and h is not None and h > w:
             raise ParameterError(f"bead height must be in (0, bead width = {w}] mm, got {h}")
         s("bead_width_mm", w)
         s("bead_height_mm", h)
-        fd = _positive_or_none("filament diameter", self.filament_diameter_mm)
-        if fd is None:
-            raise ParameterError("filament diameter must be a number > 0 mm, got None")
-        s("filament_diameter_mm", fd)
-        m = _finite("interior margin", self.interior_margin_mm)
-        if m < 0:
-            raise ParameterError(f"interior margin must be >= 0 mm, got {m}")
-        s("interior_margin_mm", m)
+        s("filament_diameter_mm", _number("filament diameter", self.filament_diameter_mm, low=0.0, low_open=True))
+        s("interior_margin_mm", _number("interior margin", self.interior_margin_mm, low=0.0))
 
 
 @dataclass(frozen=True)

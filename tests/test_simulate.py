@@ -289,10 +289,10 @@ def test_no_bead_is_a_clear_error():
     "kwargs, match",
     [
         ({"offset_mm": (1.0,)}, "offset must be two numbers"),
-        ({"offset_mm": (1.0, float("nan"))}, "offset y must be finite"),
-        ({"bead_width_mm": 0.0}, "bead width must be finite and > 0"),
+        ({"offset_mm": (1.0, float("nan"))}, "offset must be finite"),
+        ({"bead_width_mm": 0.0}, "bead width must be > 0"),
         ({"bead_width_mm": 0.3, "bead_height_mm": 0.4}, "bead height must be in \\(0, bead width = 0.3\\]"),
-        ({"filament_diameter_mm": -1.75}, "filament diameter must be finite and > 0"),
+        ({"filament_diameter_mm": -1.75}, "filament diameter must be > 0"),
         ({"interior_margin_mm": -1}, "interior margin must be >= 0"),
         ({"z_offset_mm": "x"}, "z offset must be a number"),
     ],
@@ -418,8 +418,8 @@ def test_cli_writes_report_heightmap_and_plot(tmp_path, capsys):
 @pytest.mark.parametrize(
     "extra, gcode_text, match",
     [
-        (["--offset", "96"], None, "--offset must be two numbers X,Y"),
-        (["--bead-width", "-1"], None, "bead width must be finite and > 0"),
+        (["--offset", "96"], None, "--offset must be two numbers"),
+        (["--bead-width", "-1"], None, "bead width must be > 0"),
         (["--json", "report.txt"], None, "--json must name a .json file"),
         (["--plot", "nowhere/p.png"], None, "folder .* does not exist"),
         ([], "G90\nG20\nG1 X1 E1", "line 2: G20 \\(inch units\\)"),

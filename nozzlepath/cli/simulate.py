@@ -5,10 +5,10 @@ from __future__ import annotations
 import os
 import sys
 
-from ..errors import ParameterError
 from ..fileio import write_json_atomic, write_npy_atomic
 from ..gcode_read import read_gcode
 from ..simulate import DEFAULT_BEAD_WIDTH_MM, INTERIOR_MARGIN_MM, SimulationParams, simulate
+from ..toolpath import _pair
 from ..zmap import load_zmap
 from .common import EXIT_OK
 from .paths import require_suffix
@@ -45,16 +45,6 @@ def add_parser(sub):
     return p
 
 
-def _parse_offset(text) -> tuple[float, float]:
-    parts = str(text).replace(" ", "").split(",")
-    try:
-        if len(parts) != 2:
-            raise ValueError
-        return float(parts[0]), float(parts[1])
-    except ValueError:
-        raise ParameterError(f"--offset must be two numbers X,Y in mm, got {text!r}") from None
-
-
 def _summary(report) -> str:
     mv, bead = report["moves"], report["bead"]
     lines = [
@@ -77,7 +67,7 @@ def _summary(report) -> str:
 
 
 def run(args) -> int:
-    offset = _parse_offset(args.offset)
+    offset = _pair("--offset", str(args.offset).replace(" ", "").split(","))
     params = SimulationParams(offset_mm=offset, z_offset_mm=args.z_offset, bead_width_mm=args.bead_width,
                               bead_height_mm=args.bead_height, filament_diameter_mm=args.filament_diameter,
                               interior_margin_mm=args.interior_margin)

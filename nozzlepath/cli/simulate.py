@@ -8,9 +8,8 @@ import sys
 from ..fileio import write_json_atomic, write_npy_atomic
 from ..gcode_read import read_gcode
 from ..simulate import DEFAULT_BEAD_WIDTH_MM, INTERIOR_MARGIN_MM, SimulationParams, simulate
-from ..toolpath import _pair
 from ..zmap import load_zmap
-from .common import EXIT_OK
+from .common import EXIT_OK, parse_xy
 from .paths import require_suffix
 
 
@@ -67,7 +66,7 @@ def _summary(report) -> str:
 
 
 def run(args) -> int:
-    offset = _pair("--offset", str(args.offset).replace(" ", "").split(","))
+    offset = parse_xy(args.offset, "--offset")
     params = SimulationParams(offset_mm=offset, z_offset_mm=args.z_offset, bead_width_mm=args.bead_width,
                               bead_height_mm=args.bead_height, filament_diameter_mm=args.filament_diameter,
                               interior_margin_mm=args.interior_margin)

@@ -21,6 +21,8 @@ import numpy as np
 from nozzlepath import nlfield
 from nozzlepath.errors import NozzlePathError
 
+GREEDY_BISECTIONS = 12  # the greedy line search's end is refined to 2^-12 of a sample gap
+
 
 @dataclass(frozen=True)
 class SegmentProfile:
@@ -134,23 +136,42 @@ def advance(s0, request_mm, step_min_mm, length_mm):
 
 
 @numba.njit(cache=True)
+def _within(fld, z, spacing, u_start, v, s0, z0, s1, tol_mm):
+    gouge, flt = chord_deviation(z, spacing, s0, z0, s1, height_uv(fld, u_start + s1, v))
+    return gouge <= tol_mm and flt <= tol_mm
+
+
+@numba.njit(cache=True)
 def greedy_end(fld, z, spacing, u_start, v, s0, z0, reach_mm, step_min_mm, length_mm, tol_mm):
     """The farthest step end (feed distance) within ``reach_mm`` of s0 whose line deviates by at most tol.
 
-    Candidates are the samples and the segment's end, each taken through :func:`advance` (as a
-    step would be); the shortest candidate if none stays within tol.
+    Candidates, farthest first, each taken through :func:`advance` (as a step would be): the full
+    reach, then the samples back to s0. Between the farthest candidate within tol and the nearer
+    failing one beyond it, the end is bisected (``GREEDY_BISECTIONS`` times) for the farthest
+    within tol. The shortest step if no candidate stays within tol.
     """
-    k_far = min(z.shape[0] - 1, int(math.floor((s0 + reach_mm) / spacing + 1e-9)))
+    far = advance(s0, reach_mm, step_min_mm, length_mm)
+    if _within(fld, z, spacing, u_start, v, s0, z0, far, tol_mm):
+        return far
+    bad = far
+    k_far = min(z.shape[0] - 1, int(math.ceil((s0 + reach_mm) / spacing)) - 1)
     k_near = int(math.floor(s0 / spacing)) + 1
-    best = advance(s0, 0.0, step_min_mm, length_mm)
     for k in range(k_far, k_near - 1, -1):
         s1 = advance(s0, k * spacing - s0, step_min_mm, length_mm)
-        z1 = height_uv(fld, u_start + s1, v)
-        gouge, flt = chord_deviation(z, spacing, s0, z0, s1, z1)
-        if gouge <= tol_mm and flt <= tol_mm:
+        if s1 >= bad:
+            continue
+        if _within(fld, z, spacing, u_start, v, s0, z0, s1, tol_mm):
+            for _ in range(GREEDY_BISECTIONS):
+                mid = advance(s0, 0.5 * (s1 + bad) - s0, step_min_mm, length_mm)
+                if mid <= s1 or mid >= bad:
+                    break
+                if _within(fld, z, spacing, u_start, v, s0, z0, mid, tol_mm):
+                    s1 = mid
+                else:
+                    bad = mid
             return s1
-        best = s1
-    return best
+        bad = s1
+    return advance(s0, 0.0, step_min_mm, length_mm)
 
 
 @numba.njit(cache=True, inline="always")

@@ -43,6 +43,7 @@ if ROOT not in sys.path:
 
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.ticker import NullFormatter, ScalarFormatter  # noqa: E402
 from stable_baselines3 import DQN, PPO  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
@@ -52,6 +53,7 @@ from nozzlepath.planner import line_deviation  # noqa: E402
 from nozzlepath.zmap import load_zmap  # noqa: E402
 
 ALGOS = {"ppo": PPO, "dqn": DQN}
+X_TICKS = (0.8, 1.0, 1.25, 1.5, 2.0, 3.0, 5.0, 8.0)
 SHARED_DIR = os.path.join(ROOT, "..", "shared", "surfaces")
 FIELDS = ["set", "surface", "policy", "n_points", "n_lines", "max_dev_mm", "rms_dev_mm", "share_over_tol",
           "max_dev_planner_mm", "share_over_tol_planner", "return", "points_vs_greedy"]
@@ -132,21 +134,29 @@ def totals(rows: list[dict], tol: float) -> dict:
 
 
 def pareto_figure(summary: list[dict], tol: float) -> Figure:
-    fig = Figure(figsize=(10, 4.2))
+    """NL-points (relative to the greedy search's) against the share of lines over tol and the maximum deviation."""
+    sets = list(dict.fromkeys(r["set"] for r in summary))
+    fig = Figure(figsize=(10, 3.6 * len(sets)))
     FigureCanvasAgg(fig)
-    axes = fig.subplots(1, 2)
-    markers = {"generated": "o", "shared": "s"}
-    for ax, key, label in ((axes[0], "share_over_tol", "share of NL-lines over tol"),
-                           (axes[1], "rms_dev_mm", "RMS deviation / tol")):
-        for row in summary:
-            y = row[key] / (tol if key == "rms_dev_mm" else 1.0)
-            ax.scatter(row["points_vs_greedy"], y, marker=markers[row["set"]], s=30)
-            ax.annotate(row["policy"], (row["points_vs_greedy"], y), fontsize=7, xytext=(3, 3),
-                        textcoords="offset points")
-        ax.set(xlabel="NL-points / greedy's NL-points", ylabel=label, xscale="log")
-        ax.grid(True, alpha=0.3)
-    axes[1].set_yscale("log")
-    axes[0].set_title("circles: random surfaces, squares: shared surfaces", fontsize=9)
+    axes = np.atleast_2d(fig.subplots(len(sets), 2, squeeze=False))
+    names = list(dict.fromkeys(r["policy"] for r in summary))
+    colors = {n: f"C{k % 10}" for k, n in enumerate(names)}
+    for row_axes, set_name in zip(axes, sets, strict=True):
+        rows = [r for r in summary if r["set"] == set_name]
+        for ax, key, scale, label in ((row_axes[0], "share_over_tol", 1.0, "share of NL-lines over tol"),
+                                      (row_axes[1], "max_dev_mm", tol, "largest deviation / tol")):
+            for r in rows:
+                x, y = r["points_vs_greedy"], r[key] / scale
+                ax.scatter(x, y, color=colors[r["policy"]], s=30, zorder=3)
+                ax.annotate(r["policy"], (x, y), fontsize=7, xytext=(3, 3), textcoords="offset points")
+            ax.set(xlabel="NL-points / greedy search's NL-points", ylabel=label, title=f"{set_name} surfaces")
+            ax.set_xscale("log")
+            ax.set_xticks(X_TICKS)
+            ax.xaxis.set_major_formatter(ScalarFormatter())
+            ax.xaxis.set_minor_formatter(NullFormatter())
+            ax.grid(True, alpha=0.3)
+        row_axes[1].set_yscale("log")
+        row_axes[1].axhline(1.0, color="0.4", lw=0.8, ls="--")
     fig.tight_layout()
     return fig
 

@@ -176,9 +176,13 @@ def test_flat_plane_lambda_max_is_best():
     assert all(returns[k] < returns[best] for k in returns if k != best)
     # every full step is lambda_max long and exact; the greedy search agrees
     steps = rollout(env, lambda e: e.greedy_action(), seed=0)[1:]
-    full = [info for _, _, info in steps if info["advance_mm"] > 1.9]  # segment ends may cut the last one short
-    assert len(full) > 0.6 * len(steps) and all(info["step_mm"] == pytest.approx(2.0, abs=1e-6) for info in full)
-    assert all(info["deviation_mm"] < 1e-9 for _, _, info in steps)
+    continuous = StepLengthEnv(surfaces=[plane()], n_passes=3, continuous=True)
+    greedy_steps = rollout(continuous, lambda e: e.greedy_action(), seed=0)[1:]
+    assert len(greedy_steps) == len(steps)
+    for run in (steps, greedy_steps):
+        full = [info for _, _, info in run if info["advance_mm"] > 1.9]  # segment ends cut the last one short
+        assert len(full) > 0.6 * len(run) and all(info["step_mm"] == pytest.approx(2.0, abs=1e-6) for info in full)
+        assert all(info["deviation_mm"] < 1e-9 for _, _, info in run)
 
 
 def test_too_long_a_step_is_penalised():

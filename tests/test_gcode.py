@@ -189,3 +189,28 @@ def test_g_code_is_deterministic_and_refuses_non_finite_values():
     bad = dataclasses.replace(tp.passes[0], points=np.where(np.arange(3) == 2, np.nan, tp.passes[0].points))
     with pytest.raises(GCodeError, match="NaN"):
         gcode_text(dataclasses.replace(tp, passes=(bad,) + tp.passes[1:]))
+
+
+def test_shared_peaks_g_code_against_brute_force_on_a_subsample(tmp_path, shared):
+    """peaks planned with --allow-unprintable: 1500 random points on the moves against the brute force."""
+    from nozzlepath.cli import main
+
+    z = shared("peaks")
+    h, nozzle, tol = 0.1, Nozzle(), 0.01
+    path = tmp_path / "peaks.npy"
+    np.save(path, z)
+    out = tmp_path / "peaks.gcode"
+    assert main(["plan", str(path), "-o", str(out), "--allow-unprintable", "--quiet"]) == 0
+    moves = [m for m in read_moves(out.read_text()) if np.isfinite(m["start"]).all()]
+    rng = np.random.default_rng(7)
+    reach = int(math.ceil(nozzle.reach_radius_mm / h)) + 1
+    res_xy = nozzle.cone_slope * math.sqrt(2) * 0.0005
+    for k in rng.choice(len(moves), size=1500, replace=False):
+        m = moves[k]
+        q = m["start"] + (m["end"] - m["start"]) * rng.uniform()
+        qi, qj = q[1] / h, q[0] / h
+        i0, j0 = max(int(qi) - reach, 0), max(int(qj) - reach, 0)
+        win = z[i0:int(qi) + reach + 2, j0:int(qj) + reach + 2]  # every sample the nozzle can touch
+        exact = brute_cspace_points(win, h, nozzle, np.array([qi - i0]), np.array([qj - j0]))[0]
+        allowed = tol + res_xy if m["kind"] == "G1" and m["de"] > 0 else res_xy
+        assert q[2] >= exact - allowed, (m, q, exact)

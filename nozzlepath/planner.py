@@ -29,12 +29,14 @@ from typing import NamedTuple
 
 import numba
 import numpy as np
+from tqdm import tqdm
 
 from . import nlfield
 from .cspace import NLSurface, nl_surface
 from .errors import ParameterError, SurfaceError, UnprintableError
 from .extrusion import extruder_positions, filament_per_mm
 from .nozzle import Nozzle
+from .printability import check_printability
 from .toolpath import ExtrusionParams, Pass, PlanParams, Toolpath
 from .travel import approach, lift_off, travel_between
 from .zmap import ZMap
@@ -395,10 +397,6 @@ def plan(surface, nozzle: Nozzle | None = None, params: PlanParams | None = None
         The nozzle cannot reach the surface within ``params.tol_mm`` and ``allow_unprintable`` is False;
         carries the :class:`~nozzlepath.printability.PrintabilityReport`.
     """
-    from tqdm import tqdm
-
-    from .printability import check_printability
-
     params = params or PlanParams()
     extrusion = extrusion or ExtrusionParams()
     nls = _resolve(surface, nozzle)

@@ -62,6 +62,19 @@ def test_same_inputs_same_bytes_and_plot(tmp_path, small):
     assert "M83" in text and "E-0.50000" in text
 
 
+def test_no_perimeters_plans_the_passes_alone(tmp_path, small):
+    reports = []
+    for extra in ([], ["--no-perimeters"]):
+        rep = tmp_path / "r.json"
+        assert main(["plan", small, "--spacing", "0.4", "-o", str(tmp_path / "o.gcode"), "--json", str(rep),
+                     "--quiet", *extra]) == 0
+        reports.append(json.loads(rep.read_text()))
+    with_loops, without = reports
+    assert with_loops["perimeters"] is True and with_loops["n_perimeters"] == 1
+    assert without["perimeters"] is False and without["n_perimeters"] == 0
+    assert without["n_passes"] == with_loops["n_passes"] - 1 and without["n_lines"] == with_loops["n_lines"]
+
+
 def test_header_footer_and_offset_files(tmp_path, small):
     head, foot = tmp_path / "start.gcode", tmp_path / "end.gcode"
     head.write_text("M104 S215 ; start\nG28\n")

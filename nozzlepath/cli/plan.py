@@ -40,6 +40,8 @@ def add_parser(sub):
                    help="from pick coordinate V (mm from the first pass) on, pick spacing at most S mm")
     g.add_argument("--allow-unprintable", action="store_true",
                    help="plan on the NL-surface even where the nozzle cannot reach the design (still collision-free)")
+    g.add_argument("--no-perimeters", action="store_true",
+                   help="leave out the boundary loops printed before the passes (the paper's passes alone)")
     g.add_argument("--clearance", type=float, default=_P.clearance_mm, metavar="MM",
                    help=f"travel height above everything the travel passes (default {_P.clearance_mm})")
     e = p.add_argument_group("extrusion")
@@ -94,7 +96,7 @@ def params_from_args(args):
     plan_params = PlanParams(
         width_mm=args.width, lambda_max_mm=args.lambda_max, tol_mm=args.tol, angle_deg=args.angle,
         pattern=args.pattern, pick_schedule_mm=_schedule(args.pick_schedule),
-        allow_unprintable=args.allow_unprintable, clearance_mm=args.clearance,
+        allow_unprintable=args.allow_unprintable, clearance_mm=args.clearance, perimeters=not args.no_perimeters,
     )
     extrusion = ExtrusionParams(model=args.extrusion, flow=args.flow, bead_height_mm=args.bead_height)
     machine = MachineParams(

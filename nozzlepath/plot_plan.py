@@ -29,6 +29,7 @@ def plot_plan(toolpath: Toolpath, zmap: ZMap):
     every = max(1, pts.shape[0] // _MAX_DOTS)
     ax3.scatter(*pts[::every].T, s=1.5, c="b", depthshade=False)
     ax3.set(xlabel="x (mm)", ylabel="y (mm)", zlabel="z (mm)", title="NL-points (blue) and NL-lines (red)")
+    ax3.set_box_aspect(None, zoom=0.85)  # keep the z label inside the panel
 
     ax2 = fig.add_subplot(1, 3, 2)
     sc = ax2.scatter(pts[::every, 0], pts[::every, 1], c=e[::every], s=2, cmap="viridis")

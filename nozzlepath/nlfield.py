@@ -3,8 +3,9 @@
 Each kernel takes a *field* tuple ``(z_nl, z, pyr, offs, shapes, kp, geo, scratch)`` made by
 :func:`field`: the grid ITO, the design samples, the exact C-space search structure of
 :mod:`nozzlepath.cspace`, ``geo = (x0, y0, h, ox, oy, cos, sin)`` (grid origin and spacing,
-raster-frame origin and direction) and the search's scratch space. Single-point calls cost about a microsecond, so the
-planner (and the Gymnasium env) can evaluate the paper's rule point by point.
+raster-frame origin and direction) and the search's scratch space. Single-point calls cost
+about a microsecond, so the planner (and the Gymnasium env) can evaluate the paper's rule
+point by point.
 
 Heights are ``NLSurface.height_at``: max of the bilinear grid ITO and the exact C-space of the
 samples. Between samples a check along a line bounds the exact C-space by its supremum over

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from reference import brute_cspace_points
 from scipy.spatial import cKDTree
 
-from nozzlepath import Nozzle, ParameterError, UnprintableError, ZMap, nl_surface
+from nozzlepath import Nozzle, ParameterError, UnprintableError, ZMap, nl_surface, nlfield
 from nozzlepath.planner import (
     RasterFrame,
     line_deviation,
@@ -224,7 +224,28 @@ def test_every_reachable_node_lies_within_w_over_2_of_an_extruding_line(shared, 
     assert d.max() <= p.width_mm / 2 + 1e-4  # the sampling of the lines adds at most 2e-6 mm
 
 
-# ---------------------------------------------------------------- line checks
+# ---------------------------------------------------------------- point kernels and line checks
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(0, 10_000))
+def test_point_kernels_equal_the_numpy_nl_surface(seed):
+    rng = np.random.default_rng(seed)
+    z = rng.normal(1.0, 0.1, (15, 17))
+    z[rng.random(z.shape) < 0.1] = np.nan
+    zm = ZMap(z, 0.2, origin_mm=(1.0, -0.5))
+    nls = nl_surface(zm, Nozzle(tip_diameter_mm=0.2))
+    fld = nlfield.field(nls)
+    x = rng.uniform(0.5, 5.0, 60)
+    y = rng.uniform(-1.0, 3.0, 60)
+    x[:3], y[:3] = 1.0, -0.5 + 0.2 * np.arange(3)  # on nodes and the grid's edge
+    b = [nlfield.bilinear1(nls.z_nl, *zm.to_grid(a, c)) for a, c in zip(x, y, strict=True)]
+    assert np.array_equal(np.array(b), nls.bilinear_at(x, y), equal_nan=True)
+    hk = [nlfield.height(fld, a, c) for a, c in zip(x, y, strict=True)]
+    assert np.array_equal(np.array(hk), nls.height_at(x, y), equal_nan=True)
+    mat = [nlfield.in_material(fld, a, c) for a, c in zip(x, y, strict=True)]
+    assert mat == list(np.isfinite(nls.design_at(x, y)))
+
 
 
 def test_line_deviation_on_a_plane_and_a_cylinder():

@@ -53,7 +53,7 @@ from nozzlepath.planner import line_deviation  # noqa: E402
 from nozzlepath.zmap import load_zmap  # noqa: E402
 
 ALGOS = {"ppo": PPO, "dqn": DQN}
-X_TICKS = (0.8, 1.0, 1.25, 1.5, 2.0, 3.0, 5.0, 8.0)
+X_TICKS = (0.8, 1.0, 1.5, 2.0, 3.0, 5.0, 8.0)
 SHARED_DIR = os.path.join(ROOT, "..", "shared", "surfaces")
 FIELDS = ["set", "surface", "policy", "n_points", "n_lines", "max_dev_mm", "rms_dev_mm", "share_over_tol",
           "max_dev_planner_mm", "share_over_tol_planner", "return", "points_vs_greedy"]
@@ -133,12 +133,13 @@ def totals(rows: list[dict], tol: float) -> dict:
     }
 
 
-def pareto_figure(summary: list[dict], tol: float) -> Figure:
+def pareto_figure(summary: list[dict], tol: float, agent_names=()) -> Figure:
     """NL-points (relative to the greedy search's) against the share of lines over tol and the maximum deviation."""
     sets = list(dict.fromkeys(r["set"] for r in summary))
     fig = Figure(figsize=(10, 3.6 * len(sets)))
     FigureCanvasAgg(fig)
     axes = np.atleast_2d(fig.subplots(len(sets), 2, squeeze=False))
+    agents = set(agent_names)
     names = list(dict.fromkeys(r["policy"] for r in summary))
     colors = {n: f"C{k % 10}" for k, n in enumerate(names)}
     for row_axes, set_name in zip(axes, sets, strict=True):
@@ -146,9 +147,8 @@ def pareto_figure(summary: list[dict], tol: float) -> Figure:
         for ax, key, scale, label in ((row_axes[0], "share_over_tol", 1.0, "share of NL-lines over tol"),
                                       (row_axes[1], "max_dev_mm", tol, "largest deviation / tol")):
             for r in rows:
-                x, y = r["points_vs_greedy"], r[key] / scale
-                ax.scatter(x, y, color=colors[r["policy"]], s=30, zorder=3)
-                ax.annotate(r["policy"], (x, y), fontsize=7, xytext=(3, 3), textcoords="offset points")
+                ax.scatter(r["points_vs_greedy"], r[key] / scale, color=colors[r["policy"]], s=30, zorder=3,
+                           marker="o" if r["policy"] in agents else "s", label=r["policy"])
             ax.set(xlabel="NL-points / greedy search's NL-points", ylabel=label, title=f"{set_name} surfaces")
             ax.set_xscale("log")
             ax.set_xticks(X_TICKS)
@@ -157,6 +157,7 @@ def pareto_figure(summary: list[dict], tol: float) -> Figure:
             ax.grid(True, alpha=0.3)
         row_axes[1].set_yscale("log")
         row_axes[1].axhline(1.0, color="0.4", lw=0.8, ls="--")
+    axes[0, 1].legend(fontsize=7, loc="upper right", title="circles: trained agents", title_fontsize=7)
     fig.tight_layout()
     return fig
 
@@ -206,7 +207,8 @@ def main(argv=None) -> int:
     for r in rows + summary:
         w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items() if k in FIELDS})
     write_text_atomic(os.path.join(args.out, "step_length_eval.csv"), buf.getvalue())
-    save_figure_atomic(pareto_figure(summary, tol), os.path.join(args.out, "step_length_pareto.png"))
+    figure = pareto_figure(summary, tol, agent_names=[a[0] for a in agents])
+    save_figure_atomic(figure, os.path.join(args.out, "step_length_pareto.png"))
     command = " ".join(shlex.quote(a) for a in ["python", "experiments/evaluate_step_length.py",
                                                  *(sys.argv[1:] if argv is None else argv)])
     write_text_atomic(os.path.join(args.out, "step_length_eval.cmd"), command + "\n")

@@ -1,0 +1,1 @@
+python experiments/evaluate_step_length.py --seeds 100000:100020 --shared dome saddle wave peaks --model ppo=experiments/results/step_length_runs/ppo/model.zip --model dqn=experiments/results/step_length_runs/dqn/model.zip --model ppo-continuous=experiments/results/step_length_runs/ppo_continuous/model.zip --out experiments/results --quiet

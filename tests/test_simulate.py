@@ -495,3 +495,15 @@ def test_stl_file_is_deterministic_and_read_back(tmp_path):
 def test_docstring_examples(module):
     failures, tried = doctest.testmod(module)
     assert tried > 0 and failures == 0
+
+
+def test_error_maps_figure_is_written_and_deterministic(tmp_path):
+    from nozzlepath.plot_simulate import plot_error_maps
+
+    zm = flat_zmap(21, 0.1)
+    rng = np.random.default_rng(0)
+    maps = {f"map {k}": rng.normal(0, 0.01, zm.shape) for k in range(5)}  # 5 panels on rows of 4
+    for name in ("a.png", "b.png"):
+        plot_error_maps(zm, maps, tmp_path / name, title="t", ncols=4)
+    assert (tmp_path / "a.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (tmp_path / "a.png").read_bytes() == (tmp_path / "b.png").read_bytes()

@@ -16,10 +16,13 @@ is the tuner's objective measured on the real toolpath: NL-points + ``--pass-wei
 * Grid: every (uniform spacing, lambda_max, angle) of ``--spacings`` x ``--lambdas`` x ``--angles``,
   each one planner + simulator run; the cheapest setting that meets the tolerances.
 
-The default grid is coarse to fit a few minutes on two shared cores (6 spacings x 2 lambda_max x
-4 angles = 48 runs per surface); the tuner searches 12 angles and a spacing per band, so it can land
-between grid points. Writes ``tune_vs_grid.csv`` (the summary), ``tune_vs_grid_runs.csv`` (every grid
-run), ``tune_vs_grid.md`` (the table and the versions) and ``tune_vs_grid.cmd`` (the command).
+The simulator rasterises on the design's grid (0.1 mm), which under-samples the groove between beads
+when the passes run along a grid axis; ``--refine`` re-measures the grid's best and the tuner's
+settings on the surface resampled finer, where it does not. The default grid is coarse to fit a few
+minutes on two shared cores (6 spacings x 2 lambda_max x 4 angles = 48 runs per surface); the tuner
+searches 12 angles and a spacing per band, so it can land between grid points. Writes
+``tune_vs_grid.csv`` (the summary), ``tune_vs_grid_runs.csv`` (every grid run), ``tune_vs_grid.md``
+(the table and the versions) and ``tune_vs_grid.cmd`` (the command).
 """
 
 from __future__ import annotations
@@ -46,7 +49,7 @@ from nozzlepath.cspace import nl_surface  # noqa: E402
 from nozzlepath.fileio import write_text_atomic  # noqa: E402
 from nozzlepath.nozzle import Nozzle  # noqa: E402
 from nozzlepath.toolpath import PlanParams  # noqa: E402
-from nozzlepath.zmap import load_zmap  # noqa: E402
+from nozzlepath.zmap import ZMap, load_zmap  # noqa: E402
 from optim.model import min_step_mm  # noqa: E402
 from optim.tune import TuneParams, tune  # noqa: E402
 from optim.verify import evaluate, tolerance_checks  # noqa: E402
@@ -67,6 +70,18 @@ def _floats(text):
     return [float(v) for v in text.split(",")]
 
 
+def refined(nls, factor: int):
+    """The NL-surface of the design resampled ``factor`` times finer (cubic through the samples, edges held)."""
+    from scipy.ndimage import map_coordinates
+
+    zm = nls.zmap
+    ny, nx = zm.shape
+    ii, jj = np.meshgrid(np.arange((ny - 1) * factor + 1) / factor, np.arange((nx - 1) * factor + 1) / factor,
+                         indexing="ij")
+    z = map_coordinates(np.where(zm.mask, zm.z, np.nan), [ii, jj], order=3, mode="nearest")
+    return nl_surface(ZMap(z, zm.spacing_mm / factor, zm.origin_mm), nls.nozzle)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("surfaces", nargs="*",
@@ -82,6 +97,9 @@ def main(argv=None) -> int:
     p.add_argument("--lambdas", type=_floats, default=_floats("1.0,2.0"))
     p.add_argument("--angles", type=_floats, default=_floats("0,45,90,135"))
     p.add_argument("--tuner-angle-step", type=float, default=15.0)
+    p.add_argument("--refine", type=int, default=2,
+                   help="also measure the grid's best and the tuner's settings on the surface resampled this many "
+                        "times finer (cubic), where the simulator resolves the groove better (1: off)")
     args = p.parse_args(argv)
     from tqdm import tqdm
 
@@ -118,8 +136,15 @@ def main(argv=None) -> int:
                          "max_deviation_mm": round(m.max_deviation_mm, 5), "scallop_mm": round(m.scallop_mm, 5),
                          "short_steps": m.short_steps, "feasible": ok})
             if ok and (best is None or cost < best[0]):
-                best = (cost, s, lam, ang, m)
+                best = (cost, s, lam, ang, m, pp)
         t_grid = time.perf_counter() - t0
+        fine = None
+        if args.refine > 1:
+            fine = refined(nls, args.refine)
+            fine_scallop = {"grid": None if best is None else
+                            evaluate(fine, best[5], machine, min_step=m_step).scallop_mm}
+            for q, result, *_ in tuned:
+                fine_scallop[q] = evaluate(fine, result.plan_params(), machine, min_step=m_step).scallop_mm
         for q, result, t_tune, mine, mine_ok in tuned:
             spacing = result.solution.pick_spacing_mm
             cost = mine.cost(args.pass_weight)
@@ -139,6 +164,8 @@ def main(argv=None) -> int:
                 "grid_cost": None if best is None else best[0],
                 "grid_scallop_mm": None if best is None else round(best[4].scallop_mm, 4),
                 "grid_s": round(t_grid, 1),
+                "tuner_scallop_fine_mm": None if fine is None else round(fine_scallop[q], 4),
+                "grid_scallop_fine_mm": None if fine is None or best is None else round(fine_scallop["grid"], 4),
                 "tuner_vs_grid_pct": None if best is None else round(100.0 * (cost / best[0] - 1), 2),
                 "time_ratio_pct": round(100.0 * t_tune / t_grid, 2),
             }
@@ -162,8 +189,9 @@ def main(argv=None) -> int:
         "",
         "| surface | tuner percentile | tuner: angle, lambda_max, spacing | "
         "predicted cost | tuner cost | tuner scallop | meets tol | "
-        "tuner s | grid best | grid cost | grid scallop | grid s (runs) | tuner vs grid | tuner time / grid time |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "tuner s | grid best | grid cost | grid scallop | grid s (runs) | tuner vs grid | tuner time / grid time | "
+        f"scallop at 1/{args.refine} spacing: tuner, grid |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in summary:
         md.append(
@@ -173,7 +201,7 @@ def main(argv=None) -> int:
             f"| {r['tuner_predicted_cost']:.0f} | {r['tuner_cost']:.0f} | {r['tuner_scallop_mm']} | "
             f"{'yes' if r['tuner_feasible'] else 'NO'} | {r['tuner_s']} | {r['grid_best']} | {r['grid_cost']} | "
             f"{r['grid_scallop_mm']} | {r['grid_s']} ({r['grid_runs']}) | {r['tuner_vs_grid_pct']} % | "
-            f"{r['time_ratio_pct']} % |"
+            f"{r['time_ratio_pct']} % | {r['tuner_scallop_fine_mm']}, {r['grid_scallop_fine_mm']} |"
         )
     md += ["", f"Versions: nozzlepath {nozzlepath.__version__}, numpy {np.__version__}, cvxpy {cvxpy.__version__}, "
            f"Python {platform.python_version()}, {platform.machine()}. Deterministic: no random draws.", ""]

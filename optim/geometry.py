@@ -39,9 +39,9 @@ BAND_SAMPLE_NODES = 1.0
 #: Samples along a single pass or perimeter edge are this far apart, in grid spacings (counts, arc lengths).
 SAMPLE_SPACING_NODES = 0.5
 #: Curvatures below this (1/mm) count as flat; keeps every GP parameter positive.
-FLAT_CURVATURE_PER_MM = 1e-9
+FLAT_CURVATURE_PER_MM = 1e-6
 #: Slopes below this count as level; keeps every GP parameter positive.
-LEVEL_SLOPE = 1e-9
+LEVEL_SLOPE = 1e-6
 #: Curvature radii below this many grid spacings are kinks (C1 breaks at the grid's resolution: the cone's
 #: foot at a wall, a crease): no step length follows them, the planner's line check breaks its steps there,
 #: and they do not bound lambda_max.
@@ -85,10 +85,10 @@ class LineSamples:
     """Samples along pass-parallel lines (one row per line), in the raster frame.
 
     ``v_mm`` (n_lines,) pick coordinate of each line relative to the first pass; ``du_mm`` the sample
-    spacing along the lines; the (n_lines, n_u)
-    arrays: ``inside`` (on the part), ``ds_mm`` (arc length of the NL-surface each sample stands for,
-    0 outside), ``tan_pick``, ``kappa_feed``, ``kappa_pick`` (NaN where unmeasured). ``runs``
-    (n_lines,) material runs per line.
+    spacing along the lines; (n_lines, n_u) arrays ``inside`` (on the part), ``ds_mm`` (arc length of
+    the NL-surface each sample stands for: trapezoid weights, half at a run's ends, 0 outside),
+    ``tan_pick``, ``kappa_feed``, ``kappa_pick`` (NaN where unmeasured); ``runs`` (n_lines,) material
+    runs per line.
     """
 
     v_mm: np.ndarray
@@ -137,9 +137,11 @@ def sample_lines(deriv: SurfaceDerivatives, frame: RasterFrame, v_mm, u_max_mm: 
     z_uu = c * c * zxx + 2 * c * s * zxy + s * s * zyy
     z_vv = s * s * zxx - 2 * c * s * zxy + c * c * zyy
     slope_u = np.nan_to_num(z_u, nan=0.0)
-    ds = np.where(inside, du * np.sqrt(1.0 + slope_u**2), 0.0)
-    starts = inside[:, 1:] & ~inside[:, :-1]
-    runs = starts.sum(axis=1) + inside[:, 0]
+    # Trapezoid weights: a run of n samples is n - 1 gaps long, its end samples stand for half a gap.
+    pad = np.pad(inside, ((0, 0), (1, 1)))
+    ends = (inside & ~pad[:, :-2]).astype(float) + (inside & ~pad[:, 2:])
+    ds = np.where(inside, du * np.sqrt(1.0 + slope_u**2) * (1.0 - 0.5 * ends), 0.0)
+    runs = np.sum(inside & ~pad[:, :-2], axis=1)
     return LineSamples(
         v_mm=v,
         du_mm=du,
@@ -244,10 +246,8 @@ def _arc_bins(ds, kappa, n_bins):
     w = ds.ravel()
     keep = w > 0
     k, w = k[keep], w[keep]
-    arc = np.zeros(n_bins)
-    kap = np.full(n_bins, FLAT_CURVATURE_PER_MM)
     if w.size == 0:
-        return arc, kap
+        return np.zeros(n_bins), np.full(n_bins, FLAT_CURVATURE_PER_MM)
     order = np.argsort(k, kind="stable")
     k, w = k[order], w[order]
     cum = np.cumsum(w)

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import dataclass
 
 import cvxpy as cp
@@ -46,11 +47,18 @@ from nozzlepath.errors import ParameterError
 
 #: A constraint counts as active when its left side reaches this share of its right side.
 ACTIVE_RATIO = 1.0 - 1e-4
+#: A solution (optimal, or "optimal_inaccurate" from the solver) is accepted while no constraint's left
+#: side exceeds its right side by more than this share.
+ACCEPT_VIOLATION = 1e-6
 #: Floor for parameters that are zero in the data (empty bands or bins): a GP needs positive data.
-TINY = 1e-12
+TINY = 1e-9
 #: Weight (NL-points * mm) of the tie-break term TIE_BREAK / lambda_max: where every step is chord-limited
 #: the count does not depend on lambda_max, and the largest allowed value is taken.
 TIE_BREAK = 1e-3
+
+#: Clarabel's settings, explicit rather than its defaults: degenerate instances (every step at a bound,
+#: a flat part) need more than the default 200 interior-point iterations to reach full accuracy.
+SOLVER_OPTIONS = {"max_iter": 1000}
 
 CONSTRAINT_GROUPS = (
     "coverage", "scallop", "min_spacing", "smooth", "step_rule", "chord", "chord_unseen", "lambda_cap",
@@ -245,16 +253,20 @@ class TuneModel:
         self._set(data)
         t0 = time.perf_counter()
         try:
-            self.problem.solve(gp=True, solver=cp.CLARABEL)
+            with warnings.catch_warnings():
+                # An "inaccurate" optimum is checked against every constraint below instead.
+                warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
+                self.problem.solve(gp=True, solver=cp.CLARABEL, **SOLVER_OPTIONS)
         except cp.error.SolverError as exc:
             raise InfeasibleError(f"the GP solver failed ({exc}); constraints: {', '.join(CONSTRAINT_GROUPS)}",
                                   "solver") from None
         elapsed = time.perf_counter() - t0
         status = self.problem.status
-        if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+        worst = self.worst_violation() if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) else math.inf
+        if worst > ACCEPT_VIOLATION:
             raise InfeasibleError(
-                f"the tuning problem is {status} although every single bound can be met; "
-                f"constraints: {', '.join(CONSTRAINT_GROUPS)}",
+                f"the tuning problem is {status} (worst constraint violated by {worst:.3g} of its bound) although "
+                f"every single bound can be met; constraints: {', '.join(CONSTRAINT_GROUPS)}",
                 "solver",
             )
         s = np.asarray(self._s.value, float)
@@ -270,6 +282,15 @@ class TuneModel:
             status=status,
             solve_time_s=elapsed,
         )
+
+    def worst_violation(self) -> float:
+        """Largest relative excess of a constraint's left side over its right at the current solution (0: none)."""
+        worst = 0.0
+        for group in self._cons.values():
+            for con in group:
+                lhs, rhs = np.asarray(con.args[0].value, float), np.asarray(con.args[1].value, float)
+                worst = max(worst, float(np.max(lhs / rhs - 1.0, initial=0.0)))
+        return worst
 
     def active(self) -> dict:
         """Constraint group -> indices (bands, or (band, bin)) where it is active at the current solution."""

@@ -27,7 +27,7 @@ from .model import chord_step_mm
 class Prediction:
     """Predicted planner output (counts, mm, s).
 
-    ``lines``: raster lines that cross the part; ``runs``: NL-lines (extruding runs); ``nl_points``;
+    ``lines``: raster lines visited (as ``Toolpath.n_lines``); ``runs``: NL-lines (extruding runs); ``nl_points``;
     ``extrude_length_mm``: arc length of all NL-lines; ``travel_length_mm``: a oneway estimate (back
     along each line, plus the lifts); ``print_time_s`` at the feeds.
     """
@@ -102,15 +102,14 @@ def predict(
     n_lines = 0
     travel = 0.0
     for row in range(len(v_list)):
+        n_lines += 1  # the planner counts every raster line it visits, also one that misses the part
         inside = lines.inside[row]
         if not inside.any():
             continue
-        n_lines += 1
         edges = np.diff(np.concatenate(([0], inside.astype(np.int8), [0])))
         starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
-        # reduceat sums to the next start (samples between runs are outside and add nothing); a run of
-        # n samples is n - 1 sample gaps long, so half of its first and last sample's share comes off.
-        per_run = np.add.reduceat(steps[row], starts) - 0.5 * (steps[row][starts] + steps[row][ends - 1])
+        # reduceat sums to the next start; samples between runs are outside and add nothing.
+        per_run = np.add.reduceat(steps[row], starts)
         n_points += _points(per_run, step_min / params.lambda_max_mm)
         n_runs += int(starts.size)
         du = (ends[-1] - starts[0]) * lines.du_mm

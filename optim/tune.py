@@ -28,6 +28,8 @@ from .model import CONSTRAINT_GROUPS, InfeasibleError, ModelData, ModelSolution,
 from .predict import Prediction, predict
 from .scallop import cusp_mm, max_spacing_for_scallop
 
+__all__ = ["CONSTRAINT_GROUPS", "TuneParams", "TuneResult", "main", "tune"]
+
 DEFAULT_SCALLOP_MM = 0.1
 DEFAULT_ANGLE_STEP_DEG = 15.0
 #: Each band's cusp is held under --scallop at this percentile of its cross-slope: the simulator's scallop
@@ -370,9 +372,6 @@ def tune(nls: NLSurface, params: TuneParams | None = None, *, progress: bool = F
     scallop = cusp_mm(sol.pick_spacing_mm, params.width_mm, bead_h, geom.tan_pick_scallop, geom.kappa_pick)
     return TuneResult(params, result_angle, geom, sol, pred, tuple(candidates), float(bead_h), scallop, solve_s,
                       time.perf_counter() - t0)
-
-
-__all__ = ["CONSTRAINT_GROUPS", "TuneParams", "TuneResult", "tune", "main"]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -279,3 +279,24 @@ def test_max_spacing_meets_the_tolerance_and_no_more(tol, tan, kappa, h):
 def test_cusp_on_a_plane_is_the_bead_ripple():
     s = np.linspace(0.05, 0.45, 9)
     assert np.allclose(cusp_mm(s, 0.45, 0.3, 0.0, 0.0), ripple_depth_mm(s, 0.45, 0.3), atol=1e-12)
+
+
+def test_band_geometry_of_a_plane(plane):
+    from optim.geometry import measure_bands, surface_derivatives
+
+    g = measure_bands(surface_derivatives(plane), 0.0, 4, 3, 2.0)
+    assert np.allclose(g.width_mm, g.v_max_mm / 4) and g.v_max_mm == pytest.approx(8.0)
+    # Every pass crosses the whole part once: one run, the part's length in arc.
+    assert np.allclose(g.runs, 1.0) and np.allclose(g.arc_mm.sum(axis=1), 8.0, rtol=0.01)
+    assert np.all(g.tan_pick <= 1e-6) and np.all(g.kappa_feed <= 1e-6) and np.all(g.kappa_unseen <= 1e-6)
+
+
+def test_fit_window_sees_a_wide_curve_and_misses_a_narrow_bump():
+    from optim.geometry import fit_curvature
+
+    inside = np.ones((2, 200), bool)
+    kappa = np.full((2, 200), 0.05)
+    kappa[1, 100:104] = 0.5  # a bump 4 samples wide under a 40-sample window
+    seen, unseen = fit_curvature(kappa, inside, 40)
+    assert np.allclose(seen[0, 30:170], 0.05) and np.allclose(unseen[0], 0.0)
+    assert unseen[1, 101] > 0.4 and seen[1, 101] < 0.1

@@ -394,13 +394,14 @@ def plan(surface, nozzle: Nozzle | None = None, params: PlanParams | None = None
     Raises
     ------
     UnprintableError
-        The nozzle cannot reach the surface within ``params.tol_mm`` and ``allow_unprintable`` is False;
+        The nozzle cannot reach the surface within ``params.reach_tolerance_mm`` and ``allow_unprintable``
+        is False;
         carries the :class:`~nozzlepath.printability.PrintabilityReport`.
     """
     params = params or PlanParams()
     extrusion = extrusion or ExtrusionParams()
     nls = _resolve(surface, nozzle)
-    report = check_printability(nls, params.tol_mm, suggest_nozzle=False)
+    report = check_printability(nls, params.reach_tolerance_mm, suggest_nozzle=False)
     if not report.printable and not params.allow_unprintable:
         raise UnprintableError(report.summary(), report)
     zm = nls.zmap

@@ -86,6 +86,10 @@ class PlanParams:
         Plan on the NL-surface even where the nozzle cannot reach the design (still collision-free).
     clearance_mm : float
         Height (>= 0) added above everything a travel passes.
+    reach_tol_mm : float or None
+        Largest gap between tip and design for the printability check (> 0); None: ``tol_mm``.
+        A bead fills gaps much larger than a machine's resolution, so a flat-tipped nozzle on
+        gentle slopes may want a larger reach tolerance than the chord's.
     perimeters : bool
         Print the part's boundary loops first, so every reachable point of the part lies within
         w/2 of an extruding line (pass ends alone leave the edges between them uncovered).
@@ -99,6 +103,7 @@ class PlanParams:
     pick_schedule_mm: tuple | None = None
     allow_unprintable: bool = False
     clearance_mm: float = 1.0
+    reach_tol_mm: float | None = None
     perimeters: bool = True
 
     def __post_init__(self):
@@ -117,6 +122,13 @@ class PlanParams:
             raise ParameterError(f"perimeters must be True or False, got {self.perimeters!r}")
         s("perimeters", bool(self.perimeters))
         s("clearance_mm", _number("clearance_mm", self.clearance_mm, low=0.0))
+        if self.reach_tol_mm is not None:
+            s("reach_tol_mm", _number("reach_tol_mm", self.reach_tol_mm, low=0.0, low_open=True))
+
+    @property
+    def reach_tolerance_mm(self) -> float:
+        """The printability check's tolerance: ``reach_tol_mm``, or ``tol_mm`` when that is None."""
+        return self.tol_mm if self.reach_tol_mm is None else self.reach_tol_mm
 
     def pick_cap_mm(self, v_mm: float) -> float:
         """Largest pick spacing the schedule allows at pick coordinate ``v_mm`` (inf without a schedule)."""
@@ -322,6 +334,7 @@ class Toolpath:
             "width_mm": p.width_mm,
             "lambda_max_mm": p.lambda_max_mm,
             "tol_mm": p.tol_mm,
+            "reach_tol_mm": p.reach_tolerance_mm,
             "angle_deg": p.angle_deg,
             "pattern": p.pattern,
             "clearance_mm": p.clearance_mm,

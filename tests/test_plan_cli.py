@@ -91,7 +91,8 @@ def test_header_footer_and_offset_files(tmp_path, small):
 
 BAD = [
     (["--width", "0"], "width"), (["--width", "nan"], "width"), (["--lambda-max", "-1"], "lambda_max"),
-    (["--tol", "0"], "tol"), (["--angle", "inf"], "angle"), (["--pattern", "spiral"], "pattern"),
+    (["--tol", "0"], "tol"), (["--reach-tol", "-1"], "reach_tol"), (["--angle", "inf"], "angle"),
+    (["--pattern", "spiral"], "pattern"),
     (["--pick-schedule", "0:0.3,x"], "pick-schedule"), (["--pick-schedule", "2:0.3,1:0.2"], "sorted"),
     (["--pick-schedule", "0:-1"], "spacing"), (["--clearance", "-1"], "clearance"), (["--retract", "-0.5"], "retract"),
     (["--flow", "0"], "flow"), (["--bead-height", "0.2"], "bead"),

@@ -336,6 +336,18 @@ def test_peaks_is_refused_then_planned_with_allow_unprintable(shared):
     assert tp.report()["unreachable_fraction"] == tp.unreachable_fraction
 
 
+def test_reach_tolerance_is_separate_from_the_chord_tolerance():
+    x, y = grid(n=81)
+    zm = ZMap(1.0 + 0.05 * x, H)  # slope 0.05: a 0.6 mm flat face rests 0.015 mm above it
+    nozzle = Nozzle(tip_diameter_mm=0.6)
+    with pytest.raises(UnprintableError):
+        plan(zm, nozzle, PlanParams(tol_mm=0.01))
+    tp = plan(zm, nozzle, PlanParams(tol_mm=0.01, reach_tol_mm=0.02))
+    assert tp.printable and tp.report()["reach_tol_mm"] == 0.02 and tp.max_deviation_mm <= 0.01
+    with pytest.raises(ParameterError, match="reach_tol_mm"):
+        PlanParams(reach_tol_mm=0)
+
+
 def test_bead_model_and_flow_scale_e():
     x, _ = grid(n=51)
     zm = ZMap(np.zeros_like(x), H)

@@ -31,7 +31,10 @@ def add_parser(sub):
     g.add_argument("--lambda-max", type=float, default=_P.lambda_max_mm, metavar="MM",
                    help=f"largest step length between NL-points (default {_P.lambda_max_mm})")
     g.add_argument("--tol", type=float, default=_P.tol_mm, metavar="MM",
-                   help=f"tolerance: chord sagitta, line check and reach (default {_P.tol_mm})")
+                   help=f"tolerance: chord sagitta and line check, and reach unless --reach-tol "
+                        f"(default {_P.tol_mm})")
+    g.add_argument("--reach-tol", type=float, metavar="MM",
+                   help="largest tip-to-design gap the printability check accepts (default: --tol)")
     g.add_argument("--angle", type=float, default=_P.angle_deg, metavar="DEG",
                    help="feed direction, degrees counter-clockwise from +x (default 0)")
     g.add_argument("--pattern", choices=PATTERNS, default=_P.pattern,
@@ -96,7 +99,8 @@ def params_from_args(args):
     plan_params = PlanParams(
         width_mm=args.width, lambda_max_mm=args.lambda_max, tol_mm=args.tol, angle_deg=args.angle,
         pattern=args.pattern, pick_schedule_mm=_schedule(args.pick_schedule),
-        allow_unprintable=args.allow_unprintable, clearance_mm=args.clearance, perimeters=not args.no_perimeters,
+        allow_unprintable=args.allow_unprintable, clearance_mm=args.clearance, reach_tol_mm=args.reach_tol,
+        perimeters=not args.no_perimeters,
     )
     extrusion = ExtrusionParams(model=args.extrusion, flow=args.flow, bead_height_mm=args.bead_height)
     machine = MachineParams(

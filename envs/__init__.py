@@ -14,19 +14,14 @@ MAX_EPISODE_STEPS = 2000
 
 ENV_IDS = ("nozzlepath/StepLength-v0", "nozzlepath/StepLengthContinuous-v0")
 
-if ENV_IDS[0] not in gymnasium.registry:
-    gymnasium.register(
-        id=ENV_IDS[0],
-        entry_point="envs.step_length:StepLengthEnv",
-        max_episode_steps=MAX_EPISODE_STEPS,
-        kwargs={"continuous": False},
-    )
-if ENV_IDS[1] not in gymnasium.registry:
-    gymnasium.register(
-        id=ENV_IDS[1],
-        entry_point="envs.step_length:StepLengthEnv",
-        max_episode_steps=MAX_EPISODE_STEPS,
-        kwargs={"continuous": True},
-    )
+for env_id, continuous in zip(ENV_IDS, (False, True), strict=True):
+    if env_id not in gymnasium.registry:
+        gymnasium.register(
+            id=env_id,
+            entry_point="envs.step_length:StepLengthEnv",
+            max_episode_steps=MAX_EPISODE_STEPS,
+            kwargs={"continuous": continuous},
+        )
+del env_id, continuous
 
 __all__ = ["ENV_IDS", "FEATURE_KINDS", "MAX_EPISODE_STEPS", "SurfaceSpec", "random_heights", "random_surface"]

@@ -93,17 +93,19 @@ def run_episode(env: StepLengthEnv, policy, reset_kwargs: dict) -> dict:
     tol = env.params.tol_mm
     # The planner's own check, bisected between samples wherever a gap could exceed tol: exact above tol.
     exact = np.array([max(line_deviation(env.unwrapped._nls, ln[:3], ln[3:], stop_mm=tol)) for ln in lines])
+    return {"n_points": info["n_points"], "return": total, **deviation_metrics(d, exact, tol), "_devs": d,
+            "_exact": exact}
+
+
+def deviation_metrics(d: np.ndarray, exact: np.ndarray, tol: float) -> dict:
+    """Line count, largest and RMS deviation, share over tol (the env's) and the planner's largest and share."""
     return {
-        "n_points": info["n_points"],
         "n_lines": d.size,
         "max_dev_mm": float(d.max()),
         "rms_dev_mm": float(np.sqrt(np.mean(d * d))),
         "share_over_tol": float(np.mean(d > tol)),
         "share_over_tol_planner": float(np.mean(exact > tol)),
         "max_dev_planner_mm": float(exact.max()),
-        "return": total,
-        "_devs": d,
-        "_exact": exact,
     }
 
 
@@ -121,16 +123,8 @@ def policies(fractions, agents) -> list[tuple[str, bool, object]]:
 def totals(rows: list[dict], tol: float) -> dict:
     d = np.concatenate([r["_devs"] for r in rows])
     exact = np.concatenate([r["_exact"] for r in rows])
-    return {
-        "n_points": sum(r["n_points"] for r in rows),
-        "n_lines": d.size,
-        "max_dev_mm": float(d.max()),
-        "rms_dev_mm": float(np.sqrt(np.mean(d * d))),
-        "share_over_tol": float(np.mean(d > tol)),
-        "share_over_tol_planner": float(np.mean(exact > tol)),
-        "max_dev_planner_mm": float(exact.max()),
-        "return": sum(r["return"] for r in rows),
-    }
+    return {"n_points": sum(r["n_points"] for r in rows), "return": sum(r["return"] for r in rows),
+            **deviation_metrics(d, exact, tol)}
 
 
 def pareto_figure(summary: list[dict], tol: float, agent_names=()) -> Figure:

@@ -22,6 +22,7 @@ from nozzlepath.zmap import ZMap
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SMALL = SurfaceSpec(size_mm=5.0)  # 51 x 51 nodes: fast resets
 H = 0.1
+REGISTERED = sorted(i for i in gym.registry if i.startswith("nozzlepath/"))
 
 
 def plane(size_mm=6.0, slope=0.0):
@@ -56,7 +57,7 @@ def episode_return(env, policy, seed=0):
 # --- checkers, registration, determinism, pickling, vector envs ---------------------------------
 
 
-@pytest.mark.parametrize("env_id", envs.ENV_IDS)
+@pytest.mark.parametrize("env_id", REGISTERED)
 def test_env_checkers(env_id):
     from gymnasium.utils.env_checker import check_env
 
@@ -67,7 +68,7 @@ def test_env_checkers(env_id):
 
 
 def test_registered_ids_and_spaces():
-    assert set(envs.ENV_IDS) <= set(gym.registry)
+    assert REGISTERED == sorted(envs.ENV_IDS)
     discrete = gym.make(envs.ENV_IDS[0])
     continuous = gym.make(envs.ENV_IDS[1])
     assert discrete.spec.max_episode_steps == envs.MAX_EPISODE_STEPS
@@ -80,7 +81,7 @@ def test_registered_ids_and_spaces():
         assert space.dtype == np.float32 and np.all(space.low == -1) and np.all(space.high == 1)
 
 
-@pytest.mark.parametrize("env_id", envs.ENV_IDS)
+@pytest.mark.parametrize("env_id", REGISTERED)
 def test_same_seed_same_rollout(env_id):
     def run():
         env = gym.make(env_id, surface_spec=SMALL)
@@ -94,6 +95,16 @@ def test_same_seed_same_rollout(env_id):
         assert ra == rb
     other = gym.make(env_id, surface_spec=SMALL)
     assert not np.array_equal(other.reset(seed=124)[0], a[0][0])
+
+
+def test_truncation_at_the_step_limit_and_n_passes():
+    env = gym.make(envs.ENV_IDS[0], surface_spec=SMALL, max_episode_steps=30)
+    env.reset(seed=0)
+    flags = [env.step(0)[2:4] for _ in range(30)]  # shortest steps: the part is far from covered
+    assert flags[-1] == (False, True) and all(f == (False, False) for f in flags[:-1])
+    flat = StepLengthEnv(surfaces=[plane()], n_passes=2)
+    last = rollout(flat, lambda e: 8, seed=0)[-1][2]
+    assert last["pass_index"] == 2 and last["v_mm"] == pytest.approx(flat.params.width_mm)
 
 
 def test_pickled_env_continues_identically():

@@ -89,7 +89,7 @@ def gcode_text(toolpath: Toolpath, machine: MachineParams | None = None) -> str:
     out.append(f"; nozzlepath {__version__}: non-planar XY-parallel toolpath, {toolpath.n_passes} passes, "
                f"{toolpath.n_points} NL-points")
     if m.header:
-        out.extend(m.header.rstrip("\n").split("\n"))
+        out.extend(m.header.splitlines())
     out += ["G21 ; millimetres", "G90 ; absolute XYZ", "M83 ; relative E" if m.relative_e else "M82 ; absolute E",
             "G92 E0 ; reset extruder"]
     first = _placed(toolpath.travels[0], m.z_offset_mm)
@@ -109,7 +109,7 @@ def gcode_text(toolpath: Toolpath, machine: MachineParams | None = None) -> str:
     w.travel(_placed(toolpath.travels[-1], m.z_offset_mm)[1:])
     out.append("; end of toolpath")
     if m.footer:
-        out.extend(m.footer.rstrip("\n").split("\n"))
+        out.extend(m.footer.splitlines())
     return "\n".join(out) + "\n"
 
 

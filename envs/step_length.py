@@ -63,18 +63,23 @@ class StepLengthEnv(gym.Env):
     circle fitted ahead; here an agent picks it. The environment runs the real planner around
     that choice: ``pass_segments`` lays out each pass (breaking it where the part ends),
     ``step_rule`` gives the inclinations and the rule's own step at every NL-point, the
-    horizontal advance is lambda cos(alpha_f) as in the paper, and the pick spacing to the next
-    pass is min(w, w cos(alpha_p)) over the pass's NL-points.
+    horizontal advance is lambda cos(alpha_f) as in the paper (at least ``MIN_STEP_CELLS``
+    grid spacings; an end closer than that to the segment's end snaps to it, as in the
+    planner), NL-point heights are the planner's ``nlfield.height``, and the next pass is
+    min(w min cos(alpha_p), pick cap) further, the last one at the part's far edge. Unlike
+    ``plan``, an NL-line over tol is not split: the agent's step stands and is scored. Passes
+    run one way (the paper's pattern).
 
     Each segment of a pass is sampled once (``envs.profile``, at most half a grid spacing
-    apart, heights from ``NLSurface.height_at``); NL-points sit on these samples (an advance
-    is rounded to the nearest one, at least one sample), so a step does no NL-surface
-    evaluation and the deviation of an NL-line is measured against every sample under it.
+    apart, heights from ``NLSurface.height_at``); a step costs one ``step_rule`` call, one
+    height and a loop over the samples strictly between the line's ends, against which its
+    deviation is measured (``planner.line_deviation`` also bisects between samples; the tests
+    and the evaluation compare the two).
 
     ## Action Space
 
     ``StepLength-v0``: ``Discrete(len(step_fractions))``; action k asks for the step
-    ``step_fractions[k] * lambda_max_mm`` (mm, 3-D length along the surface).
+    lambda = ``step_fractions[k] * lambda_max_mm`` (mm), advancing lambda cos(alpha_f) along the feed.
     ``StepLengthContinuous-v0``: ``Box(-1, 1, (1,), float32)``; a maps linearly to the
     fraction ``min_fraction + (a + 1) / 2 * (1 - min_fraction)`` of lambda_max.
 
@@ -114,9 +119,10 @@ class StepLengthEnv(gym.Env):
     ## Starting State
 
     ``reset`` draws a surface (a random smooth one from ``surface_spec``, or one of the fixed
-    ``surfaces``), computes its NL-surface and starts at the first NL-point of the first pass,
-    at the part's edge (lowest v of the raster frame). ``options={"surface_index": k}``
-    picks fixed surface k.
+    ``surfaces``, both from ``np_random``), computes its NL-surface and starts at the first
+    NL-point of the first pass, at the part's edge (v = 0 of ``planner.raster_frame``).
+    ``options={"surface_index": k}`` picks fixed surface k. Surfaces are not checked for
+    printability: the env plans on the NL-surface, as ``plan`` does with ``allow_unprintable``.
 
     ## Episode End
 
@@ -186,6 +192,8 @@ class StepLengthEnv(gym.Env):
             kind = type(surface_spec).__name__
             raise ParameterError(f"surface_spec must be an envs.surfaces.SurfaceSpec, got {kind}")
         self.nozzle = Nozzle() if nozzle is None else nozzle
+        if not isinstance(self.nozzle, Nozzle):
+            raise ParameterError(f"nozzle must be a nozzlepath.Nozzle, got {type(nozzle).__name__}")
         self.params = PlanParams(width_mm=width_mm, lambda_max_mm=lambda_max_mm, tol_mm=tol_mm, angle_deg=angle_deg)
         self.continuous = bool(continuous)
         self.step_fractions = _fractions("step_fractions", step_fractions)

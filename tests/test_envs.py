@@ -397,6 +397,9 @@ def test_bad_surface_spec_is_refused(kwargs, match):
         ({"render_mode": "human"}, "render_mode"),
         ({"surfaces": []}, "surfaces"),
         ({"surface_spec": "big"}, "surface_spec"),
+        ({"nozzle": "E3D"}, "nozzle"),
+        ({"width_mm": 0.0}, "width"),
+        ({"tol_mm": -1.0}, "tol"),
     ],
 )
 def test_bad_env_arguments_are_refused(kwargs, match):

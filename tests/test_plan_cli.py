@@ -117,7 +117,10 @@ def test_bad_options_exit_2_with_a_message_and_no_file(tmp_path, small, capsys, 
     monkeypatch.chdir(tmp_path)
     code = run_cli(["plan", small, "-o", str(tmp_path / "x.gcode"), "--json", "r.json", "--quiet", *extra])
     assert code == 2
-    assert word in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert word in err
+    if extra[0] not in ("--half-angle", "--spacing"):  # the core's nozzle and surface messages name fields
+        assert extra[-2 if extra[0] == "--extrusion" else 0] in err  # the flag the user typed
     assert sorted(os.listdir(tmp_path)) == ["dome.npy"]
 
 

@@ -94,8 +94,26 @@ def _read_text(path, flag):
         raise ParameterError(f"{flag}: cannot read {path}: {getattr(exc, 'strerror', None) or exc}") from None
 
 
+# Parameter field -> the flag that sets it, so a refusal names what the user typed.
+_FLAGS = {"width_mm": "--width", "lambda_max_mm": "--lambda-max", "tol_mm": "--tol", "reach_tol_mm": "--reach-tol",
+          "angle_deg": "--angle", "pick_schedule": "--pick-schedule", "clearance_mm": "--clearance",
+          "flow": "--flow", "bead_height": "--bead-height", "feed_mm_min": "--feed",
+          "travel_feed_mm_min": "--travel-feed", "retract_mm": "--retract", "z_offset_mm": "--z-offset"}
+
+
 def params_from_args(args):
-    """(PlanParams, ExtrusionParams, MachineParams) from the flags; ParameterError before any work."""
+    """(PlanParams, ExtrusionParams, MachineParams) from the flags; ParameterError naming the flag, before any work."""
+    try:
+        return _params(args)
+    except ParameterError as exc:
+        text = str(exc)
+        flag = next((f for key, f in _FLAGS.items() if text.startswith(key)), None)
+        if flag is None:
+            raise
+        raise ParameterError(f"{flag}: {text}") from None
+
+
+def _params(args):
     plan_params = PlanParams(
         width_mm=args.width, lambda_max_mm=args.lambda_max, tol_mm=args.tol, angle_deg=args.angle,
         pattern=args.pattern, pick_schedule_mm=_schedule(args.pick_schedule),

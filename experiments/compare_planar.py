@@ -88,11 +88,14 @@ def prusa_frame(zmap: ZMap, bottom_mm: float) -> SimulationParams:
     return SimulationParams(offset_mm=offset, z_offset_mm=-bottom_mm)
 
 
-def run_timed(cmd) -> float:
+def run_timed(cmd, output=None) -> float:
+    """Run ``cmd`` from the repository root; its wall seconds. ``output``: a list that gets its stdout."""
     t0 = time.perf_counter()
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=900, cwd=ROOT)
     if done.returncode != 0:
         raise RuntimeError(f"{shlex.join(cmd)} failed ({done.returncode}):\n{done.stderr[-2000:]}")
+    if output is not None:
+        output.append(done.stdout)
     return time.perf_counter() - t0
 
 
@@ -157,12 +160,14 @@ def compare_surface(path, args, prusa, work, rows, notes, log):
         g = os.path.join(work, f"{name}_tuned.gcode")
         cmd = [sys.executable, "-m", "optim.tune", path, "--plan", g, "--quiet", *TUNER]
         method = "optim.tune " + " ".join(TUNER)
+        printed = []
         try:
-            tune_s = run_timed(cmd)
+            tune_s = run_timed(cmd, printed)
         except RuntimeError as exc:
             notes.append(f"{name}: the tuner found no plan: {str(exc).splitlines()[-1]}")
             print(notes[-1], file=sys.stderr)
         else:
+            notes.append(f"{name}: the tuner's choice, as it prints it:\n\n```\n{printed[0].rstrip()}\n```")
             row, err = measure(name, method, g, zmap, SimulationParams(bead_width_mm=NOZZLEPATH_BEAD_WIDTH_MM),
                                tune_s, "python -m optim.tune SURFACE --plan GCODE " + shlex.join(TUNER))
             rows.append(row)

@@ -507,3 +507,18 @@ def test_error_maps_figure_is_written_and_deterministic(tmp_path):
         plot_error_maps(zm, maps, tmp_path / name, title="t", ncols=4)
     assert (tmp_path / "a.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert (tmp_path / "a.png").read_bytes() == (tmp_path / "b.png").read_bytes()
+
+
+def test_plan_offsets_and_simulate_offsets_cancel(tmp_path):
+    """`plan --offset X,Y --z-offset Z` and `simulate` with the same offsets give the surface of the plain plan."""
+    surface = tmp_path / "bump.npy"
+    np.save(surface, np.load(os.path.join(DATA, "bump.npy")))
+    heights = []
+    for name, extra in (("plain", []), ("moved", ["--offset", "100,50", "--z-offset", "0.3"])):
+        g = tmp_path / f"{name}.gcode"
+        assert main(["plan", str(surface), "-o", str(g), "--quiet", *extra]) == 0
+        h = tmp_path / f"{name}.npy"
+        assert main(["simulate", str(g), "--surface", str(surface), "--heightmap", str(h), "--quiet", *extra]) == 0
+        heights.append(np.load(h))
+    assert np.isfinite(heights[0]).mean() > 0.9
+    np.testing.assert_allclose(heights[1], heights[0], atol=1e-4, equal_nan=True)  # the G-code's rounding

@@ -256,6 +256,9 @@ class TuneModel:
             with warnings.catch_warnings():
                 # An "inaccurate" optimum is checked against every constraint below instead.
                 warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
+                # The GP's log-space form expands the posynomials term by term; with many bands cvxpy
+                # hints at its compile time, which is measured (benchmarks/bench_tune.py) and paid once.
+                warnings.filterwarnings("ignore", message=".*contains too many subexpressions", category=UserWarning)
                 self.problem.solve(gp=True, solver=cp.CLARABEL, **SOLVER_OPTIONS)
         except cp.error.SolverError as exc:
             raise InfeasibleError(f"the GP solver failed ({exc}); constraints: {', '.join(CONSTRAINT_GROUPS)}",

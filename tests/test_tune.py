@@ -258,6 +258,11 @@ def test_gp_smoothness_ratio_holds_and_dpp_resolves():
     assert np.allclose(again.pick_spacing_mm, 0.45, rtol=1e-6)
 
 
+def test_many_bands_solve_quietly(tilted):
+    r = tune(tilted, TuneParams(scallop_mm=0.5, angle_deg=0.0, n_bands=24, n_bins=8))
+    assert np.allclose(r.solution.pick_spacing_mm, 0.45 * math.cos(math.atan(TAN)), rtol=1e-5)
+
+
 def test_gp_rejects_a_step_floor_over_the_cap():
     model = TuneModel(2, 1)
     d = _data(2, 1, (10.0, 0.01, 1.0, 0.45, 0.45, 0.2, 0.5, 0.8, 1.2, 10.0))

@@ -9,9 +9,10 @@ Deposition model (one rule for every slicer's G-code):
   along its rounded sides within the last h/2 of each edge; in plan view a bead is the set of points
   within w/2 of its segment: a rectangle with a half-disc cap at each end, level at that end's height;
 * where an extruding move continues the previous one (it starts where that one ended), the two beads
-  are one: each keeps of its cap at the joint only the part outside the other's body, i.e. the outer
-  wedge of a corner (a straight joint keeps nothing), so a polyline's bead has no cap standing
-  above the line where it goes downhill; caps at free ends stay whole;
+  are one: the end cap keeps only the points behind the next bead's start (along the next bead's
+  direction), the start cap only the points ahead of the previous bead's end, i.e. the outer wedge of
+  a corner (a straight joint keeps nothing), so a polyline's bead has no cap standing above the line
+  where it goes downhill; caps at free ends stay whole;
 * the bead's height comes from the filament it holds: area = filament volume / 3-D segment length,
   inverted through :func:`nozzlepath.bead.bead_height_mm` at the bead's width (a bead that would be
   taller than wide is capped at h = w and counted as ``overfull_moves``), unless a height is given;

@@ -35,7 +35,6 @@ ARC_CHORD_TOL_MM = 1e-3
 
 _WORD = re.compile(r"([A-Z])([^A-Z]*)")
 _PAREN = re.compile(r"\([^)]*\)")
-_MOVE_AXES = ("X", "Y", "Z", "E", "F")
 
 
 @dataclass(frozen=True)

@@ -234,7 +234,7 @@ class TuneResult:
         return PlanParams(**values)
 
     def to_dict(self) -> dict:
-        """The ``--json`` keys (README, section tune)."""
+        """The ``--json`` keys (README, section tune); no timings, so equal inputs give equal bytes."""
         g, sol, p = self.geometry, self.solution, self.params
         bands = []
         for b in range(g.n_bands):
@@ -270,8 +270,6 @@ class TuneResult:
             "bead_height_mm": self.bead_height_mm,
             "candidates": [{"angle_deg": c.angle_deg, "objective": c.objective, "infeasible": c.infeasible}
                            for c in self.candidates],
-            "solve_time_s": self.solve_time_s,
-            "wall_time_s": self.wall_time_s,
             "status": sol.status,
             "params": {
                 "width_mm": p.width_mm, "tol_mm": p.tol_mm, "scallop_mm": p.scallop_mm,

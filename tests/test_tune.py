@@ -201,15 +201,16 @@ def test_cli_plan_json_and_gcode(tmp_path, capsys):
     for key in ("angle_deg", "lambda_max_mm", "pick_schedule_mm", "bands", "active_constraints",
                 "predicted_passes", "predicted_nl_points", "predicted_print_time_s", "actual_passes",
                 "actual_nl_points", "actual_max_deviation_mm", "actual_scallop_mm", "tolerances_met",
-                "prediction_within_10_percent", "candidates", "solve_time_s"):
+                "prediction_within_10_percent", "candidates"):
         assert key in r, key
     assert len(r["candidates"]) == 4
     assert r["prediction_error_nl_points"] <= 0.10 and r["prediction_error_passes"] <= 0.10
     assert gcode.read_text().count("G1") >= r["actual_nl_points"] - r["actual_runs"]
     # Same inputs, same bytes.
-    first = gcode.read_bytes()
-    assert main([src, "--angle", "auto", "--angle-step", "45", "--plan", str(gcode), "--quiet"]) == 0
-    assert gcode.read_bytes() == first
+    first, first_json = gcode.read_bytes(), out.read_bytes()
+    assert main([src, "--angle", "auto", "--angle-step", "45", "--json", str(out), "--plan", str(gcode),
+                 "--quiet"]) == 0
+    assert gcode.read_bytes() == first and out.read_bytes() == first_json
 
 
 def _data(B, K, rng_values):

@@ -19,7 +19,7 @@ import numpy as np
 
 from .certify import certify
 from .nozzle import Nozzle
-from .pyramid import _kernel_params, _pyramid, _search_grid, _search_points, _search_segment, envelope_height
+from .pyramid import build_pyramids, envelope_height, kernel_params, search_grid, search_points, search_segment
 from .zmap import ZMap
 
 __all__ = ["NLSurface", "bilinear", "envelope_height", "inverse_tool_offset", "nl_surface"]
@@ -35,19 +35,21 @@ class NLSurface:
     """The NL-surface of a Z-map and nozzle: the grid ITO and exact evaluation anywhere.
 
     ``z_nl`` : (ny, nx) float64, mm; NaN where no sample is within the nozzle's reach.
+    ``pyramids`` : ``(pyr, offs, shapes)`` of :func:`nozzlepath.pyramid.build_pyramids`, for numba callers
+    of :func:`nozzlepath.pyramid.search_point` (the planner's point kernels).
     """
 
     zmap: ZMap
     nozzle: Nozzle
     z_nl: np.ndarray = field(repr=False)
-    _pyr: tuple = field(repr=False, compare=False)
+    pyramids: tuple = field(repr=False, compare=False)
 
     def exact_at(self, x_mm, y_mm) -> np.ndarray:
         """Exact C-space of the samples at points (mm): max over samples p of S(p) - T(p - q); NaN if none in reach."""
         x, y = np.broadcast_arrays(np.asarray(x_mm, float), np.asarray(y_mm, float))
         qi, qj = self.zmap.to_grid(x.ravel(), y.ravel())
-        kp = _kernel_params(self.nozzle, self.zmap.spacing_mm)
-        out = _search_points(*self._pyr, np.ascontiguousarray(qi), np.ascontiguousarray(qj), kp)
+        kp = kernel_params(self.nozzle, self.zmap.spacing_mm)
+        out = search_points(*self.pyramids, np.ascontiguousarray(qi), np.ascontiguousarray(qj), kp)
         return _as_nan(out).reshape(x.shape)
 
     def max_along(self, x0_mm, y0_mm, x1_mm, y1_mm) -> float:
@@ -57,8 +59,8 @@ class NLSurface:
         the C-space jumps between samples (posts entering the cone's rim or the block's footprint).
         """
         (ai, bi), (aj, bj) = self.zmap.to_grid((x0_mm, x1_mm), (y0_mm, y1_mm))
-        kp = _kernel_params(self.nozzle, self.zmap.spacing_mm)
-        best = _search_segment(*self._pyr, float(ai), float(aj), float(bi), float(bj), -np.inf, kp)
+        kp = kernel_params(self.nozzle, self.zmap.spacing_mm)
+        best = search_segment(*self.pyramids, float(ai), float(aj), float(bi), float(bj), -np.inf, kp)
         return float(best) if best > -np.inf else math.nan
 
     def bilinear_at(self, x_mm, y_mm) -> np.ndarray:
@@ -97,10 +99,10 @@ def bilinear(grid: np.ndarray, zmap: ZMap, x_mm, y_mm) -> np.ndarray:
 
 def nl_surface(zmap: ZMap, nozzle: Nozzle) -> NLSurface:
     """Compute the grid ITO of ``zmap`` for ``nozzle`` and wrap it for evaluation anywhere."""
-    pyr = _pyramid(zmap.z, nozzle, zmap.spacing_mm)
-    kp = _kernel_params(nozzle, zmap.spacing_mm)
+    pyr = build_pyramids(zmap.z, nozzle, zmap.spacing_mm)
+    kp = kernel_params(nozzle, zmap.spacing_mm)
     certified = certify(zmap.z, nozzle, zmap.spacing_mm)
-    z_nl = _as_nan(_search_grid(*pyr, kp, certified))
+    z_nl = _as_nan(search_grid(*pyr, kp, certified))
     z_nl.flags.writeable = False
     return NLSurface(zmap, nozzle, z_nl, pyr)
 

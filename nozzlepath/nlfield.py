@@ -20,7 +20,7 @@ import numba
 import numpy as np
 
 from .cspace import NLSurface
-from .pyramid import _STACK, _kernel_params, _search, _search_segment
+from .pyramid import STACK_SIZE, kernel_params, search_point, search_segment
 
 # A line is sampled at most this many grid spacings apart (the issue: at most h/2).
 SAMPLE_CELLS = 0.5
@@ -37,8 +37,8 @@ def field(nls: NLSurface, origin_mm=(0.0, 0.0), angle_deg: float = 0.0) -> tuple
     geo = np.array((zm.origin_mm[0], zm.origin_mm[1], zm.spacing_mm, origin_mm[0], origin_mm[1],
                     math.cos(a), math.sin(a)))
     # The exact search's scratch space, shared by every call (these kernels run serially).
-    scratch = (np.empty((3, _STACK), np.int64), np.empty(_STACK, np.float64))
-    return (nls.z_nl, zm.z, *nls._pyr, _kernel_params(nls.nozzle, zm.spacing_mm), geo, scratch)
+    scratch = (np.empty((3, STACK_SIZE), np.int64), np.empty(STACK_SIZE, np.float64))
+    return (nls.z_nl, zm.z, *nls.pyramids, kernel_params(nls.nozzle, zm.spacing_mm), geo, scratch)
 
 
 @numba.njit(cache=True)
@@ -66,7 +66,7 @@ def height(fld, x, y):
     seed = bilinear1(z_nl, gi, gj)
     if not seed == seed:
         seed = -np.inf
-    best = _search(pyr, offs, shapes, gi, gj, seed, kp, scratch[0], scratch[1])
+    best = search_point(pyr, offs, shapes, gi, gj, seed, kp, scratch[0], scratch[1])
     if best == -np.inf:
         return np.nan
     return best
@@ -91,7 +91,7 @@ def frame_xy(fld, u, v):
 def _refine_gouge(fld, x0, y0, z0, dx, dy, dz, ta, tb, best, stop, min_len, length):
     """Largest gouge on [ta, tb] (fractions of the line) as far as it can beat max(best, stop).
 
-    A piece is settled when the exact supremum of the C-space over it (``pyramid._search_segment``,
+    A piece is settled when the exact supremum of the C-space over it (``pyramid.search_segment``,
     true across jumps) minus the line's lowest point cannot beat ``max(best, stop)``; otherwise it
     is bisected, down to ``min_len`` mm, where the bound itself is taken (never under-reported).
     """
@@ -106,7 +106,7 @@ def _refine_gouge(fld, x0, y0, z0, dx, dy, dz, ta, tb, best, stop, min_len, leng
         a, b = st_a[sp], st_b[sp]
         low = z0 + (a if dz >= 0.0 else b) * dz
         seed = low + max(best, stop)
-        sup = _search_segment(pyr, offs, shapes, (y0 + a * dy - geo[1]) / h, (x0 + a * dx - geo[0]) / h,
+        sup = search_segment(pyr, offs, shapes, (y0 + a * dy - geo[1]) / h, (x0 + a * dx - geo[0]) / h,
                               (y0 + b * dy - geo[1]) / h, (x0 + b * dx - geo[0]) / h, seed, kp)
         if sup <= seed:
             continue

@@ -15,10 +15,10 @@ import numpy as np
 
 from .nozzle import FOOTPRINT_EPS, Nozzle
 
-_STACK = 512
+STACK_SIZE = 512
 
 
-def _kernel_params(nozzle: Nozzle, h: float) -> np.ndarray:
+def kernel_params(nozzle: Nozzle, h: float) -> np.ndarray:
     """Envelope parameters in grid units.
 
     (r_tip, r_reach^2, slope per cell, cone_h, has_block, bx0, bx1, by0, by1, block_h): radii and block
@@ -79,15 +79,15 @@ def _t_lower(dx0, dx1, dy0, dy1, kp):
 
 
 @numba.njit(cache=True)
-def _search(pyr, offs, shapes, qi, qj, best, kp, stack, bounds):
+def search_point(pyr, offs, shapes, qi, qj, best, kp, stack, bounds):
     """max(best, max over samples p of S(p) - T(p - q)) for q = (qi, qj) in grid units.
 
     Depth-first over the pyramids; children are bounded before they are pushed, and a popped node
     is dropped if ``best`` has since risen above its bound. A block wholly to one side of q is
     also bounded through the tilted pyramids: T >= min(cot * (|dx| - r_tip), cone_h), so
     S(p) - T <= max(max(S -/+ cot*x) +/- cot*(x_q +/- r_tip), max S - cone_h); this sees a
-    surface's slope inside the block and prunes uphill neighbours early. ``stack`` (3, _STACK)
-    int64 and ``bounds`` (_STACK,) float64 are scratch space, allocated once per thread of work.
+    surface's slope inside the block and prunes uphill neighbours early. ``stack`` (3, STACK_SIZE)
+    int64 and ``bounds`` (STACK_SIZE,) float64 are scratch space, allocated once per thread of work.
     """
     ny = shapes[0, 0]
     nx = shapes[0, 1]
@@ -165,34 +165,34 @@ def _search(pyr, offs, shapes, qi, qj, best, kp, stack, bounds):
 
 
 @numba.njit(cache=True, parallel=True)
-def _search_grid(pyr, offs, shapes, kp, certified):
+def search_grid(pyr, offs, shapes, kp, certified):
     """The ITO on the grid: a node's own height where ``certified`` proves nothing beats it, else the search."""
     ny = shapes[0, 0]
     nx = shapes[0, 1]
     out = np.empty((ny, nx), np.float64)
     t0 = _t_lower(0.0, 0.0, 0.0, 0.0, kp)
     for i in numba.prange(ny):
-        stack = np.empty((3, _STACK), np.int64)
-        bounds = np.empty(_STACK, np.float64)
+        stack = np.empty((3, STACK_SIZE), np.int64)
+        bounds = np.empty(STACK_SIZE, np.float64)
         for j in range(nx):
             own = pyr[0, i * nx + j] - t0
             if certified[i, j]:
                 out[i, j] = own
             else:
-                out[i, j] = _search(pyr, offs, shapes, float(i), float(j), own, kp, stack, bounds)
+                out[i, j] = search_point(pyr, offs, shapes, float(i), float(j), own, kp, stack, bounds)
     return out
 
 
 @numba.njit(cache=True, parallel=True)
-def _search_points(pyr, offs, shapes, qi, qj, kp):
+def search_points(pyr, offs, shapes, qi, qj, kp):
     ny = shapes[0, 0]
     nx = shapes[0, 1]
     n = qi.shape[0]
     out = np.empty(n, np.float64)
     chunk = 256
     for c in numba.prange((n + chunk - 1) // chunk):
-        stack = np.empty((3, _STACK), np.int64)
-        bounds = np.empty(_STACK, np.float64)
+        stack = np.empty((3, STACK_SIZE), np.int64)
+        bounds = np.empty(STACK_SIZE, np.float64)
         for k in range(c * chunk, min(n, (c + 1) * chunk)):
             out[k] = _point(pyr, offs, shapes, qi[k], qj[k], kp, stack, bounds, ny, nx)
     return out
@@ -208,7 +208,7 @@ def _point(pyr, offs, shapes, qi, qj, kp, stack, bounds, ny, nx):
     seed = pyr[0, ni * nx + nj] - _t_lower(dj, dj, di, di, kp)
     if not seed == seed:  # -inf - inf
         seed = -np.inf
-    return _search(pyr, offs, shapes, qi, qj, seed, kp, stack, bounds)
+    return search_point(pyr, offs, shapes, qi, qj, seed, kp, stack, bounds)
 
 
 @numba.njit(cache=True, inline="always")
@@ -255,7 +255,7 @@ def _seg_rect_d2(ax, ay, dx, dy, x0, x1, y0, y1):
 
 
 @numba.njit(cache=True)
-def _search_segment(pyr, offs, shapes, ai, aj, bi, bj, best, kp):
+def search_segment(pyr, offs, shapes, ai, aj, bi, bj, best, kp):
     """max(best, sup over tips q on the segment a -> b of the exact C-space), grid units.
 
     For each sample the tip comes nearest at the segment's closest point (T grows with distance),
@@ -266,7 +266,7 @@ def _search_segment(pyr, offs, shapes, ai, aj, bi, bj, best, kp):
     nx = shapes[0, 1]
     di = bi - ai
     dj = bj - aj
-    stack = np.empty((3, _STACK), np.int64)
+    stack = np.empty((3, STACK_SIZE), np.int64)
     sp = 1
     stack[0, 0] = shapes.shape[0] - 1
     stack[1, 0] = 0
@@ -359,11 +359,11 @@ def envelope_height(nozzle: Nozzle, dx_mm, dy_mm, spacing_mm: float = 1.0) -> np
     out = np.empty(dx.size)
     h = float(spacing_mm)
     _envelope_cells(np.ascontiguousarray(dx.ravel()) / h, np.ascontiguousarray(dy.ravel()) / h,
-                    _kernel_params(nozzle, h), out)
+                    kernel_params(nozzle, h), out)
     return out.reshape(dx.shape)
 
 
-def _pyramid(z: np.ndarray, nozzle: Nozzle, h: float):
+def build_pyramids(z: np.ndarray, nozzle: Nozzle, h: float):
     """Flat max-pyramids (NaN -> -inf): level k holds maxima over 2^k x 2^k blocks of
     S, S - cot*x, S + cot*x, S - cot*y, S + cot*y (x, y in cells times h), stacked as rows."""
     shapes = [z.shape]

@@ -20,6 +20,7 @@ import math
 import os
 from dataclasses import dataclass, fields
 
+from .checks import number
 from .errors import NozzleError
 
 # Footprints are closed; distances are compared in squared grid units with this slack so that
@@ -27,14 +28,8 @@ from .errors import NozzleError
 FOOTPRINT_EPS = 1e-9
 
 
-def _finite(name, value):
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise NozzleError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise NozzleError(f"{name} must be finite, got {value!r}")
-    return v
+def _finite(name, value, **bounds):
+    return number(name, value, error=NozzleError, **bounds)
 
 
 @dataclass(frozen=True)
@@ -52,15 +47,10 @@ class Nozzle:
     filament_diameter_mm: float = 1.75
 
     def __post_init__(self):
-        tip = _finite("tip_diameter", self.tip_diameter_mm)
-        if tip < 0:
-            raise NozzleError(f"tip_diameter must be >= 0 mm (0 = point tip), got {tip}")
-        ang = _finite("half_angle", self.half_angle_deg)
-        if not 0 < ang < 90:
-            raise NozzleError(f"half_angle must be in (0, 90) degrees from the nozzle axis, got {ang}")
-        ch = _finite("cone_height", self.cone_height_mm)
-        if ch <= 0:
-            raise NozzleError(f"cone_height must be > 0 mm, got {ch}")
+        tip = _finite("tip_diameter (mm, 0 = point tip)", self.tip_diameter_mm, low=0)
+        ang = _finite("half_angle (degrees from the nozzle axis)", self.half_angle_deg,
+                      low=0, low_open=True, high=90, high_open=True)
+        ch = _finite("cone_height (mm)", self.cone_height_mm, low=0, low_open=True)
         set_ = object.__setattr__
         set_(self, "tip_diameter_mm", tip)
         set_(self, "half_angle_deg", ang)
@@ -81,9 +71,8 @@ class Nozzle:
                 w, d = self.block_size_mm
             except (TypeError, ValueError):
                 raise NozzleError(f"block size must be two numbers W x D in mm, got {self.block_size_mm!r}") from None
-            w, d = _finite("block width", w), _finite("block depth", d)
-            if w <= 0 or d <= 0:
-                raise NozzleError(f"block size W x D must be > 0 mm, got {w} x {d}")
+            w = _finite("block size W (mm)", w, low=0, low_open=True)
+            d = _finite("block size D (mm)", d, low=0, low_open=True)
             bh = _finite("block_height", self.block_height_mm)
             if bh < ch:
                 raise NozzleError(f"block_height must be >= cone_height ({ch} mm), got {bh}")
@@ -95,10 +84,7 @@ class Nozzle:
             raise NozzleError(f"block offset must be two numbers DX,DY in mm, got {self.block_offset_mm!r}") from None
         set_(self, "block_offset_mm", (_finite("block offset dx", dx), _finite("block offset dy", dy)))
         for name, attr in (("aperture", "aperture_mm"), ("filament_diameter", "filament_diameter_mm")):
-            v = _finite(name, getattr(self, attr))
-            if v <= 0:
-                raise NozzleError(f"{name} must be > 0 mm, got {v}")
-            set_(self, attr, v)
+            set_(self, attr, _finite(f"{name} (mm)", getattr(self, attr), low=0, low_open=True))
 
     @property
     def tip_radius_mm(self) -> float:

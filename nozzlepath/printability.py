@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .checks import number
 from .cspace import NLSurface, envelope_height, nl_surface
-from .errors import ParameterError
 from .nozzle import Nozzle
 
 DEFAULT_TOL_MM = 0.01
@@ -23,13 +23,7 @@ MAX_HALF_ANGLE_DEG = 89.5
 
 
 def validate_tol(tol_mm) -> float:
-    try:
-        tol = float(tol_mm)
-    except (TypeError, ValueError):
-        raise ParameterError(f"tol must be a number in mm, got {tol_mm!r}") from None
-    if not math.isfinite(tol) or tol <= 0:
-        raise ParameterError(f"tol must be finite and > 0 mm, got {tol_mm!r}")
-    return tol
+    return number("tol (mm)", tol_mm, low=0, low_open=True)
 
 
 @dataclass(frozen=True)

@@ -32,9 +32,9 @@ import numpy as np
 from scipy import ndimage
 
 from .bead import EDGE_EPS_MM, bead_height_mm, edge_drop_mm, max_bead_area_mm2
+from .checks import number, xy_pair
 from .errors import GCodeError, ParameterError
 from .gcode_read import Moves
-from .toolpath import _number, _pair
 from .zmap import ZMap
 
 #: Bead width (mm) where neither an option nor a ``;WIDTH:`` annotation gives one: PrusaSlicer's
@@ -47,7 +47,7 @@ _CHUNK = 131072
 
 
 def _positive_or_none(name, value):
-    return None if value is None else _number(name, value, low=0.0, low_open=True)
+    return None if value is None else number(name, value, low=0.0, low_open=True)
 
 
 @dataclass(frozen=True)
@@ -80,16 +80,16 @@ class SimulationParams:
 
     def __post_init__(self):
         s = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
-        s("offset_mm", _pair("offset", self.offset_mm))
-        s("z_offset_mm", _number("z offset", self.z_offset_mm))
+        s("offset_mm", xy_pair("offset", self.offset_mm))
+        s("z_offset_mm", number("z offset", self.z_offset_mm))
         w = _positive_or_none("bead width", self.bead_width_mm)
         h = _positive_or_none("bead height", self.bead_height_mm)
         if w is not None and h is not None and h > w:
             raise ParameterError(f"bead height must be in (0, bead width = {w}] mm, got {h}")
         s("bead_width_mm", w)
         s("bead_height_mm", h)
-        s("filament_diameter_mm", _number("filament diameter", self.filament_diameter_mm, low=0.0, low_open=True))
-        s("interior_margin_mm", _number("interior margin", self.interior_margin_mm, low=0.0))
+        s("filament_diameter_mm", number("filament diameter", self.filament_diameter_mm, low=0.0, low_open=True))
+        s("interior_margin_mm", number("interior margin", self.interior_margin_mm, low=0.0))
 
 
 @dataclass(frozen=True)

@@ -12,32 +12,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .checks import number, xy_pair
 from .errors import ParameterError
 
 PATTERNS = ("oneway", "zigzag")
 EXTRUSION_MODELS = ("paper", "bead")
 DEFAULT_BEAD_HEIGHT_MM = 0.2
-
-
-def _number(name, value, *, low=None, low_open=False, allow_inf=False) -> float:
-    """``value`` as a float; ParameterError naming ``name`` and the valid range otherwise."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a number, got {value!r}") from None
-    if math.isnan(v) or (math.isinf(v) and not allow_inf):
-        raise ParameterError(f"{name} must be finite, got {value!r}")
-    if low is not None and (v <= low if low_open else v < low):
-        raise ParameterError(f"{name} must be {'>' if low_open else '>='} {low}, got {value!r}")
-    return v
-
-
-def _pair(name, value) -> tuple[float, float]:
-    try:
-        a, b = value
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be two numbers X,Y in mm, got {value!r}") from None
-    return _number(name, a), _number(name, b)
 
 
 def _schedule(value):
@@ -55,8 +35,8 @@ def _schedule(value):
     for p in pairs:
         if len(p) != 2:
             raise ParameterError(f"pick_schedule_mm entries must be (v_from_mm, spacing_mm) pairs, got {p!r}")
-        out.append((_number("pick_schedule v_from_mm", p[0], low=0.0),
-                    _number("pick_schedule spacing_mm", p[1], low=0.0, low_open=True)))
+        out.append((number("pick_schedule v_from_mm", p[0], low=0.0),
+                    number("pick_schedule spacing_mm", p[1], low=0.0, low_open=True)))
     starts = [p[0] for p in out]
     if any(b <= a for a, b in zip(starts[:-1], starts[1:], strict=True)):
         raise ParameterError(f"pick_schedule_mm must be sorted by strictly increasing v_from_mm, got {starts}")
@@ -108,10 +88,10 @@ class PlanParams:
 
     def __post_init__(self):
         s = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
-        s("width_mm", _number("width_mm", self.width_mm, low=0.0, low_open=True))
-        s("lambda_max_mm", _number("lambda_max_mm", self.lambda_max_mm, low=0.0, low_open=True))
-        s("tol_mm", _number("tol_mm", self.tol_mm, low=0.0, low_open=True))
-        s("angle_deg", _number("angle_deg", self.angle_deg))
+        s("width_mm", number("width_mm", self.width_mm, low=0.0, low_open=True))
+        s("lambda_max_mm", number("lambda_max_mm", self.lambda_max_mm, low=0.0, low_open=True))
+        s("tol_mm", number("tol_mm", self.tol_mm, low=0.0, low_open=True))
+        s("angle_deg", number("angle_deg", self.angle_deg))
         if self.pattern not in PATTERNS:
             raise ParameterError(f"pattern must be one of {PATTERNS}, got {self.pattern!r}")
         s("pick_schedule_mm", _schedule(self.pick_schedule_mm))
@@ -121,9 +101,9 @@ class PlanParams:
         if not isinstance(self.perimeters, (bool, np.bool_)):
             raise ParameterError(f"perimeters must be True or False, got {self.perimeters!r}")
         s("perimeters", bool(self.perimeters))
-        s("clearance_mm", _number("clearance_mm", self.clearance_mm, low=0.0))
+        s("clearance_mm", number("clearance_mm", self.clearance_mm, low=0.0))
         if self.reach_tol_mm is not None:
-            s("reach_tol_mm", _number("reach_tol_mm", self.reach_tol_mm, low=0.0, low_open=True))
+            s("reach_tol_mm", number("reach_tol_mm", self.reach_tol_mm, low=0.0, low_open=True))
 
     @property
     def reach_tolerance_mm(self) -> float:
@@ -160,13 +140,13 @@ class ExtrusionParams:
     def __post_init__(self):
         if self.model not in EXTRUSION_MODELS:
             raise ParameterError(f"extrusion model must be one of {EXTRUSION_MODELS}, got {self.model!r}")
-        object.__setattr__(self, "flow", _number("flow", self.flow, low=0.0, low_open=True))
+        object.__setattr__(self, "flow", number("flow", self.flow, low=0.0, low_open=True))
         if self.model == "paper":
             if self.bead_height_mm is not None:
                 raise ParameterError("bead_height applies to the 'bead' extrusion model only (got model 'paper')")
         else:
             h = DEFAULT_BEAD_HEIGHT_MM if self.bead_height_mm is None else self.bead_height_mm
-            object.__setattr__(self, "bead_height_mm", _number("bead_height_mm", h, low=0.0, low_open=True))
+            object.__setattr__(self, "bead_height_mm", number("bead_height_mm", h, low=0.0, low_open=True))
 
 
 @dataclass(frozen=True)
@@ -202,10 +182,10 @@ class MachineParams:
     def __post_init__(self):
         s = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
         for name in ("feed_mm_min", "travel_feed_mm_min", "retract_feed_mm_min"):
-            s(name, _number(name, getattr(self, name), low=0.0, low_open=True))
-        s("retract_mm", _number("retract_mm", self.retract_mm, low=0.0))
-        s("offset_mm", _pair("offset_mm", self.offset_mm))
-        s("z_offset_mm", _number("z_offset_mm", self.z_offset_mm))
+            s(name, number(name, getattr(self, name), low=0.0, low_open=True))
+        s("retract_mm", number("retract_mm", self.retract_mm, low=0.0))
+        s("offset_mm", xy_pair("offset_mm", self.offset_mm))
+        s("z_offset_mm", number("z_offset_mm", self.z_offset_mm))
         s("relative_e", bool(self.relative_e))
         for name in ("header", "footer"):
             text = getattr(self, name)

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .checks import number
 from .errors import SurfaceError
 
 DEFAULT_SPACING_MM = 0.1
@@ -81,13 +82,7 @@ class ZMap:
 
 def validate_spacing(spacing_mm) -> float:
     """Grid spacing as a float, or SurfaceError if it is not a finite number > 0."""
-    try:
-        h = float(spacing_mm)
-    except (TypeError, ValueError):
-        raise SurfaceError(f"grid spacing must be a number in mm, got {spacing_mm!r}") from None
-    if not math.isfinite(h) or h <= 0:
-        raise SurfaceError(f"grid spacing must be finite and > 0 mm, got {spacing_mm!r}")
-    return h
+    return number("grid spacing (mm)", spacing_mm, low=0, low_open=True, error=SurfaceError)
 
 
 def _validate_origin(origin) -> tuple[float, float]:

@@ -1,0 +1,56 @@
+"""Validation of scalar inputs for every parameter class: one rule, one message format.
+
+>>> number("width", "0.45", low=0, low_open=True)
+0.45
+>>> number("width", 0, low=0, low_open=True)
+Traceback (most recent call last):
+...
+nozzlepath.errors.ParameterError: width must be > 0, got 0
+"""
+
+from __future__ import annotations
+
+import math
+
+from .errors import ParameterError
+
+
+def _interval(low, low_open, high, high_open) -> str:
+    if low is not None and high is not None:
+        return f"in {'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
+    if low is not None:
+        return f"{'>' if low_open else '>='} {low:g}"
+    return f"{'<' if high_open else '<='} {high:g}"
+
+
+def number(name, value, *, low=None, low_open=False, high=None, high_open=False, integer=False,
+           allow_inf=False, error=ParameterError):
+    """``value`` as a float (an int with ``integer``), or ``error`` naming ``name`` and the valid range.
+
+    NaN is always refused; infinity unless ``allow_inf``. ``low``/``high`` bound the value,
+    inclusively unless ``low_open``/``high_open``.
+    """
+    if isinstance(value, bool):
+        raise error(f"{name} must be a number, got {value!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise error(f"{name} must be a number, got {value!r}") from None
+    if math.isnan(v) or (math.isinf(v) and not allow_inf):
+        raise error(f"{name} must be finite, got {value!r}")
+    if integer and v != int(v):
+        raise error(f"{name} must be a whole number, got {value!r}")
+    below = low is not None and (v <= low if low_open else v < low)
+    above = high is not None and (v >= high if high_open else v > high)
+    if below or above:
+        raise error(f"{name} must be {_interval(low, low_open, high, high_open)}, got {value!r}")
+    return int(v) if integer else v
+
+
+def xy_pair(name, value, *, error=ParameterError) -> tuple[float, float]:
+    """Two finite numbers (an X,Y offset in mm), or ``error`` naming ``name``."""
+    try:
+        a, b = value
+    except (TypeError, ValueError):
+        raise error(f"{name} must be two numbers X,Y in mm, got {value!r}") from None
+    return number(name, a, error=error), number(name, b, error=error)

@@ -62,6 +62,8 @@ def main(argv=None) -> int:
         ("StepLengthContinuous-v0 (gym.make)", lambda: gym.make(envs.ENV_IDS[1]), "random", sample),
         ("StepLengthEnv (bare class)", lambda: StepLengthEnv(), "random", sample),
         ("StepLength-v0 (gym.make)", lambda: gym.make(envs.ENV_IDS[0]), "greedy", greedy),
+        ('StepLength-v0, line_check="planner"', lambda: gym.make(envs.ENV_IDS[0], line_check="planner"), "random",
+         sample),
     ]
     warm = StepLengthEnv()
     warm.reset(seed=args.seed)  # compile / load the numba caches outside the timings

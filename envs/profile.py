@@ -99,6 +99,13 @@ def height_uv(fld, u, v):
 
 
 @numba.njit(cache=True)
+def point_uv(fld, u, v):
+    """The NL-point (x, y, z) in mm at raster-frame point (u, v)."""
+    x, y = nlfield.frame_xy(fld, u, v)
+    return x, y, nlfield.height(fld, x, y)
+
+
+@numba.njit(cache=True)
 def chord_deviation(z, spacing, s0, z0, s1, z1):
     """(gouge_mm, float_mm) of the straight line (s0, z0) -> (s1, z1) against the samples strictly between.
 
@@ -136,22 +143,39 @@ def advance(s0, request_mm, step_min_mm, length_mm):
 
 
 @numba.njit(cache=True)
-def _within(fld, z, spacing, u_start, v, s0, z0, s1, tol_mm):
-    gouge, flt = chord_deviation(z, spacing, s0, z0, s1, height_uv(fld, u_start + s1, v))
+def nl_line_deviation(fld, z, spacing, u_start, v, s0, z0, s1, z1, exact, tol_mm):
+    """(gouge_mm, float_mm) of the NL-line from feed distance s0 to s1 (heights z0, z1) of the pass at v.
+
+    ``exact`` False: :func:`chord_deviation` against the segment's samples. True: the planner's
+    line check ``nlfield.line_dev`` (``planner.line_deviation``), which bisects between its
+    samples wherever a gouge above tol is not ruled out, with ``stop`` = tol as the planner uses it.
+    """
+    if not exact:
+        return chord_deviation(z, spacing, s0, z0, s1, z1)
+    x0, y0 = nlfield.frame_xy(fld, u_start + s0, v)
+    x1, y1 = nlfield.frame_xy(fld, u_start + s1, v)
+    return nlfield.line_dev(fld, x0, y0, z0, x1, y1, z1, tol_mm)
+
+
+@numba.njit(cache=True)
+def _within(fld, z, spacing, u_start, v, s0, z0, s1, exact, tol_mm):
+    z1 = height_uv(fld, u_start + s1, v)
+    gouge, flt = nl_line_deviation(fld, z, spacing, u_start, v, s0, z0, s1, z1, exact, tol_mm)
     return gouge <= tol_mm and flt <= tol_mm
 
 
 @numba.njit(cache=True)
-def greedy_end(fld, z, spacing, u_start, v, s0, z0, reach_mm, step_min_mm, length_mm, tol_mm):
+def greedy_end(fld, z, spacing, u_start, v, s0, z0, reach_mm, step_min_mm, length_mm, exact, tol_mm):
     """The farthest step end (feed distance) within ``reach_mm`` of s0 whose line deviates by at most tol.
 
+    Lines are checked by :func:`nl_line_deviation` (``exact`` as there).
     Candidates, farthest first, each taken through :func:`advance` (as a step would be): the full
     reach, then the samples back to s0. Between the farthest candidate within tol and the nearer
     failing one beyond it, the end is bisected (``GREEDY_BISECTIONS`` times) for the farthest
     within tol. The shortest step if no candidate stays within tol.
     """
     far = advance(s0, reach_mm, step_min_mm, length_mm)
-    if _within(fld, z, spacing, u_start, v, s0, z0, far, tol_mm):
+    if _within(fld, z, spacing, u_start, v, s0, z0, far, exact, tol_mm):
         return far
     bad = far
     k_far = min(z.shape[0] - 1, int(math.ceil((s0 + reach_mm) / spacing)) - 1)
@@ -160,12 +184,12 @@ def greedy_end(fld, z, spacing, u_start, v, s0, z0, reach_mm, step_min_mm, lengt
         s1 = advance(s0, k * spacing - s0, step_min_mm, length_mm)
         if s1 >= bad:
             continue
-        if _within(fld, z, spacing, u_start, v, s0, z0, s1, tol_mm):
+        if _within(fld, z, spacing, u_start, v, s0, z0, s1, exact, tol_mm):
             for _ in range(GREEDY_BISECTIONS):
                 mid = advance(s0, 0.5 * (s1 + bad) - s0, step_min_mm, length_mm)
                 if mid <= s1 or mid >= bad:
                     break
-                if _within(fld, z, spacing, u_start, v, s0, z0, mid, tol_mm):
+                if _within(fld, z, spacing, u_start, v, s0, z0, mid, exact, tol_mm):
                     s1 = mid
                 else:
                     bad = mid

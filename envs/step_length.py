@@ -17,7 +17,15 @@ from nozzlepath.planner import MIN_STEP_CELLS, pass_segments, raster_frame, step
 from nozzlepath.toolpath import PlanParams
 from nozzlepath.zmap import ZMap
 
-from .profile import advance, chord_deviation, greedy_end, height_uv, profile_features, segment_profile
+from .profile import (
+    advance,
+    greedy_end,
+    height_uv,
+    nl_line_deviation,
+    point_uv,
+    profile_features,
+    segment_profile,
+)
 from .surfaces import SurfaceSpec, random_surface
 
 DEFAULT_STEP_FRACTIONS = (0.0625, 0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875, 1.0)
@@ -26,6 +34,7 @@ SLOPE_SCALE = 2.0  # mean slopes are divided by this (63 deg) before clipping to
 SAG_SCALE_TOL = 4.0  # chord sags are squashed by tanh(sag / (4 tol))
 LOG10_RADIUS_SCALE = 3.0  # radius feature: log10(R / 1 mm) / 3, clipped to [-1, 1]
 _N_EXTRA = 6  # alpha_f, alpha_p, radius, rule step, progress, remaining
+LINE_CHECKS = ("samples", "planner")
 
 
 def _number(name: str, value, low: float, high: float = math.inf, *, low_open: bool = True) -> float:
@@ -73,8 +82,11 @@ class StepLengthEnv(gym.Env):
     Each segment of a pass is sampled once (``envs.profile``, at most half a grid spacing
     apart, heights from ``NLSurface.height_at``); a step costs one ``step_rule`` call, one
     height and a loop over the samples strictly between the line's ends, against which its
-    deviation is measured (``planner.line_deviation`` also bisects between samples; the tests
-    and the evaluation compare the two).
+    deviation is measured (``line_check="samples"``). ``planner.line_deviation`` also bisects
+    between samples: with a point tip the two agree to about 3e-5 mm, but a flat tip face's
+    C-space carries ripples about 0.01 mm high between samples that only the bisection sees;
+    ``line_check="planner"`` scores every line with the planner's check (exact above tol, about
+    ten times slower per step).
 
     ## Action Space
 
@@ -146,6 +158,7 @@ class StepLengthEnv(gym.Env):
     | lookahead_fractions | the ladder and 5/4        | profile distances (fractions of lambda_max)            |
     | n_passes            | None                      | passes per episode (None: the whole part)              |
     | sample_spacing_mm   | None                      | profile sample spacing (None: half a grid spacing)     |
+    | line_check          | "samples"                 | "samples" or "planner" (``planner.line_deviation``)    |
     | w_progress, w_point, w_violation, w_excess, excess_clip_tol | 1, 0.5, 2, 0.5, 10 | reward weights |
 
     ## Version History
@@ -172,6 +185,7 @@ class StepLengthEnv(gym.Env):
         lookahead_fractions: Sequence[float] = DEFAULT_LOOKAHEAD_FRACTIONS,
         n_passes: int | None = None,
         sample_spacing_mm: float | None = None,
+        line_check: str = "samples",
         w_progress: float = 1.0,
         w_point: float = 0.5,
         w_violation: float = 2.0,
@@ -206,6 +220,10 @@ class StepLengthEnv(gym.Env):
         self.n_passes = None if n_passes is None else int(n_passes)
         self.sample_spacing_mm = None if sample_spacing_mm is None else _number("sample_spacing_mm",
                                                                                  sample_spacing_mm, 0.0)
+        if line_check not in LINE_CHECKS:
+            raise ParameterError(f"line_check must be one of {LINE_CHECKS}, got {line_check!r}")
+        self.line_check = line_check
+        self._exact = line_check == "planner"
         self.w_progress = _number("w_progress", w_progress, 0.0, low_open=False)
         self.w_point = _number("w_point", w_point, 0.0, low_open=False)
         self.w_violation = _number("w_violation", w_violation, 0.0, low_open=False)
@@ -220,6 +238,7 @@ class StepLengthEnv(gym.Env):
             self.action_space = spaces.Discrete(self.step_fractions.size)
         self._nls_cache: dict[int, object] = {}
         self._nls = None
+        self._over = False
         self._features = np.zeros(n_obs, dtype=np.float64)
 
     # --- episode layout -------------------------------------------------------------------
@@ -249,6 +268,7 @@ class StepLengthEnv(gym.Env):
         self._passes_done = 0
         self._n_points = 0
         self._points_xy: list[tuple[float, float]] = []
+        self._over = False
         self._load_pass()
         if not self._next_segment():
             raise NozzlePathError("the planner found no pass segment on this surface: nothing to plan")
@@ -271,9 +291,9 @@ class StepLengthEnv(gym.Env):
                 u0, u1 = self._segments[self._seg_index]
                 self._profile = segment_profile(self._nls, self.frame, self._v, u0, u1, self._spacing_mm)
                 self._s = 0.0
-                self._z = float(height_uv(self._fld, u0, self._v))
+                x, y, self._z = point_uv(self._fld, u0, self._v)
                 self._visited = [(0.0, self._z)]
-                self._emit_point()
+                self._emit_point(x, y)
                 return True
             self._passes_done += 1
             if self.n_passes is not None and self._passes_done >= self.n_passes:
@@ -284,7 +304,7 @@ class StepLengthEnv(gym.Env):
             self._v = self._v + dv if self._v + dv < self._v_max - 1e-6 else self._v_max
             self._load_pass()
 
-    def _emit_point(self) -> None:
+    def _emit_point(self, x_mm: float, y_mm: float) -> None:
         """Count the NL-point at the current position and evaluate the planner's rule there.
 
         The pick inclination of every NL-point a step starts from folds into the pass's pick spacing.
@@ -296,8 +316,7 @@ class StepLengthEnv(gym.Env):
         if remaining > 1e-9:
             self._cos_p_min = min(self._cos_p_min, math.cos(math.radians(r.alpha_p_deg)))
         self._n_points += 1
-        x, y = self.frame.to_xy(p.u_start_mm + self._s, self._v)
-        self._points_xy.append((float(x), float(y)))
+        self._points_xy.append((x_mm, y_mm))
 
     # --- actions ----------------------------------------------------------------------------
 
@@ -343,24 +362,30 @@ class StepLengthEnv(gym.Env):
             for k in range(self.step_fractions.size - 1, -1, -1):
                 s1 = self.end_of(k)
                 z1 = height_uv(self._fld, p.u_start_mm + s1, self._v)
-                if max(chord_deviation(p.z_mm, p.spacing_mm, self._s, self._z, s1, z1)) <= tol:
+                if max(self._line_check(self._s, self._z, s1, z1)) <= tol:
                     return k
             return 0
         per = self._feed_per_fraction()
         s1 = greedy_end(self._fld, p.z_mm, p.spacing_mm, p.u_start_mm, self._v, self._s, self._z, per,
-                        self._step_min_mm, p.length_mm, tol)
+                        self._step_min_mm, p.length_mm, self._exact, tol)
         return self.action_for_fraction((s1 - self._s) / per)
 
     # --- step ------------------------------------------------------------------------------
 
+    def _line_check(self, s0: float, z0: float, s1: float, z1: float) -> tuple[float, float]:
+        """(gouge_mm, float_mm) of the NL-line s0 -> s1 on the current segment (``line_check`` argument)."""
+        p = self._profile
+        return nl_line_deviation(self._fld, p.z_mm, p.spacing_mm, p.u_start_mm, self._v, s0, z0, s1, z1, self._exact,
+                                 self.params.tol_mm)
+
     def step(self, action):
-        if self._nls is None:
-            raise NozzlePathError("call reset() before step()")
+        if self._nls is None or self._over:
+            raise NozzlePathError("the episode is over: call reset() before step()")
         p = self._profile
         s0, z0 = self._s, self._z
         s1 = self.end_of(action)
-        z1 = float(height_uv(self._fld, p.u_start_mm + s1, self._v))
-        gouge, flt = chord_deviation(p.z_mm, p.spacing_mm, s0, z0, s1, z1)
+        x1, y1, z1 = point_uv(self._fld, p.u_start_mm + s1, self._v)
+        gouge, flt = self._line_check(s0, z0, s1, z1)
         deviation = max(gouge, flt)
         du = s1 - s0
         tol = self.params.tol_mm
@@ -378,14 +403,14 @@ class StepLengthEnv(gym.Env):
             "float_mm": flt,
             "step_mm": math.hypot(du, z1 - z0),
             "advance_mm": du,
-            "line_mm": (*self._points_xy[-1], z0, *self.frame.to_xy(p.u_start_mm + s1, self._v), z1),
+            "line_mm": (*self._points_xy[-1], z0, x1, y1, z1),
         }
         self._s, self._z = s1, z1
         self._visited.append((s1, z1))
-        self._emit_point()
+        self._emit_point(x1, y1)
         terminated = False
         if s1 >= p.length_mm:
-            terminated = not self._next_segment()
+            terminated = self._over = not self._next_segment()
         info = self._info()
         info.update(line, reward_terms=terms)
         return self._observation(), float(reward), bool(terminated), False, info

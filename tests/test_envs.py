@@ -15,7 +15,8 @@ import envs
 from envs.profile import chord_deviation, profile_features
 from envs.step_length import StepLengthEnv
 from envs.surfaces import SurfaceSpec, random_heights, random_surface
-from nozzlepath.errors import ParameterError
+from nozzlepath.errors import NozzlePathError, ParameterError
+from nozzlepath.nozzle import Nozzle
 from nozzlepath.planner import line_deviation, step_rule
 from nozzlepath.zmap import ZMap
 
@@ -293,6 +294,30 @@ def test_deviation_matches_the_planners_line_check():
     assert worst <= 2e-4
 
 
+def test_planner_line_check_scores_with_line_deviation():
+    """line_check="planner" scores each line with planner.line_deviation (stop = tol); same NL-points either way."""
+    nozzle = Nozzle(tip_diameter_mm=0.4)  # a flat face: its C-space ripples between samples
+    exact = StepLengthEnv(surface_spec=SMALL, nozzle=nozzle, continuous=True, line_check="planner")
+    sampled = StepLengthEnv(surface_spec=SMALL, nozzle=nozzle, continuous=True)
+    exact.reset(seed=0)
+    sampled.reset(seed=0)
+    larger = 0
+    for k in range(60):
+        action = np.array([math.sin(k)], np.float32)
+        _, _, done, _, info = exact.step(action)
+        _, _, _, _, info_sampled = sampled.step(action)
+        line = info["line_mm"]
+        assert line == info_sampled["line_mm"]
+        gouge, flt = line_deviation(exact._nls, line[:3], line[3:], stop_mm=exact.params.tol_mm)
+        assert (info["gouge_mm"], info["float_mm"]) == (gouge, flt)
+        larger += info["deviation_mm"] > info_sampled["deviation_mm"] + 1e-3
+        if done:
+            break
+    assert larger > 0  # the ripples the samples miss
+    with pytest.raises(ParameterError, match="line_check"):
+        StepLengthEnv(line_check="exact")
+
+
 # --- kernels against numpy references ----------------------------------------------------------
 
 
@@ -405,6 +430,17 @@ def test_bad_surface_spec_is_refused(kwargs, match):
 def test_bad_env_arguments_are_refused(kwargs, match):
     with pytest.raises(ParameterError, match=match):
         StepLengthEnv(**kwargs)
+
+
+def test_step_outside_an_episode_is_refused():
+    env = StepLengthEnv(surfaces=[plane()], n_passes=1)
+    with pytest.raises(NozzlePathError, match="reset"):
+        env.step(0)
+    rollout(env, lambda e: 8, seed=0)
+    with pytest.raises(NozzlePathError, match="reset"):
+        env.step(8)
+    env.reset(seed=0)
+    env.step(8)
 
 
 def test_bad_surface_index_is_refused():

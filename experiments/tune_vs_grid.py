@@ -17,8 +17,10 @@ is the tuner's objective measured on the real toolpath: NL-points + ``--pass-wei
   each one planner + simulator run; the cheapest setting that meets the tolerances.
 
 The simulator rasterises on the design's grid (0.1 mm), which under-samples the groove between beads
-when the passes run along a grid axis; ``--refine`` re-measures the grid's best and the tuner's
-settings on the surface resampled finer, where it does not. The default grid is coarse to fit a few
+when the passes run along a grid axis. So every G-code file (tuner's and grid's alike, planned on the
+0.1 mm surface) is also simulated over the design resampled ``--refine`` times finer (cubic), and the
+comparison is made twice: with the scallop measured on the 0.1 mm grid and on the finer one (each
+side's best under that measurement). The default grid is coarse to fit a few
 minutes on two shared cores (6 spacings x 2 lambda_max x 4 angles = 48 runs per surface); the tuner
 searches 12 angles and a spacing per band, so it can land between grid points. Writes
 ``tune_vs_grid.csv`` (the summary), ``tune_vs_grid_runs.csv`` (every grid run), ``tune_vs_grid.md``
@@ -52,7 +54,7 @@ from nozzlepath.toolpath import PlanParams  # noqa: E402
 from nozzlepath.zmap import ZMap, load_zmap  # noqa: E402
 from optim.model import min_step_mm  # noqa: E402
 from optim.tune import TuneParams, tune  # noqa: E402
-from optim.verify import evaluate, tolerance_checks  # noqa: E402
+from optim.verify import evaluate, resimulated, tolerance_checks  # noqa: E402
 
 SHARED = os.path.join(ROOT, "..", "shared", "surfaces")
 
@@ -70,16 +72,16 @@ def _floats(text):
     return [float(v) for v in text.split(",")]
 
 
-def refined(nls, factor: int):
-    """The NL-surface of the design resampled ``factor`` times finer (cubic through the samples, edges held)."""
+def refined(zmap: ZMap, factor: int) -> ZMap:
+    """The design resampled ``factor`` times finer: cubic through the samples, edges held, NaN kept out."""
     from scipy.ndimage import map_coordinates
 
-    zm = nls.zmap
-    ny, nx = zm.shape
+    ny, nx = zmap.shape
     ii, jj = np.meshgrid(np.arange((ny - 1) * factor + 1) / factor, np.arange((nx - 1) * factor + 1) / factor,
                          indexing="ij")
-    z = map_coordinates(np.where(zm.mask, zm.z, np.nan), [ii, jj], order=3, mode="nearest")
-    return nl_surface(ZMap(z, zm.spacing_mm / factor, zm.origin_mm), nls.nozzle)
+    z = map_coordinates(np.where(zmap.mask, zmap.z, np.nanmean(zmap.z)), [ii, jj], order=3, mode="nearest")
+    holes = map_coordinates((~zmap.mask).astype(float), [ii, jj], order=1) > 0
+    return ZMap(np.where(holes, np.nan, z), zmap.spacing_mm / factor, zmap.origin_mm)
 
 
 def main(argv=None) -> int:
@@ -98,79 +100,81 @@ def main(argv=None) -> int:
     p.add_argument("--angles", type=_floats, default=_floats("0,45,90,135"))
     p.add_argument("--tuner-angle-step", type=float, default=15.0)
     p.add_argument("--refine", type=int, default=2,
-                   help="also measure the grid's best and the tuner's settings on the surface resampled this many "
-                        "times finer (cubic), where the simulator resolves the groove better (1: off)")
+                   help="also simulate every G-code over the design resampled this many times finer (>= 2)")
     args = p.parse_args(argv)
+    if args.refine < 2:
+        p.error(f"--refine must be a whole number >= 2, got {args.refine}")
     from tqdm import tqdm
 
     params = TuneParams(tol_mm=args.tol, scallop_mm=args.scallop, max_segments_per_s=args.max_segments_per_s,
                         pass_weight=args.pass_weight, angle_deg=None, angle_step_deg=args.tuner_angle_step)
     machine = params.machine()
     m_step = min_step_mm(params.feed_mm_min, params.max_segments_per_s)
+    grids = ("0.1 mm", f"1/{args.refine}")  # the two scallop measurements
+
+    def measured(nls, fine, pp):
+        """(measurement on the design's grid, the same G-code on the finer grid), and whether each meets tol."""
+        m = evaluate(nls, pp, machine, min_step=m_step)
+        both = (m, resimulated(m, fine, nls.nozzle, machine))
+        return both, [all(c[2] for c in tolerance_checks(x, args.tol, args.scallop).values()) for x in both]
+
     summary, runs = [], []
     for path in args.surfaces:
         name = os.path.splitext(os.path.basename(path))[0]
         nls = nl_surface(load_zmap(path), Nozzle())
+        fine = refined(nls.zmap, args.refine)
 
         tuned = []
         for q in args.tuner_percentiles:
             t0 = time.perf_counter()
             result = tune(nls, replace(params, scallop_percentile=q))
             t_tune = time.perf_counter() - t0
-            mine = evaluate(nls, result.plan_params(), machine, min_step=m_step)
-            mine_ok = all(ok for _, _, ok in tolerance_checks(mine, args.tol, args.scallop).values())
-            tuned.append((q, result, t_tune, mine, mine_ok))
+            tuned.append((q, result, t_tune, *measured(nls, fine, result.plan_params())))
 
-        best = None
+        best = [None, None]
         grid = [(s, lam, ang) for ang in args.angles for lam in args.lambdas for s in args.spacings]
         t0 = time.perf_counter()
         for s, lam, ang in tqdm(grid, desc=name, file=sys.stderr, disable=not sys.stderr.isatty()):
             pp = PlanParams(width_mm=params.width_mm, lambda_max_mm=lam, tol_mm=args.tol, angle_deg=ang,
                             pick_schedule_mm=((0.0, s),))
-            m = evaluate(nls, pp, machine, min_step=m_step)
-            checks = tolerance_checks(m, args.tol, args.scallop)
-            ok = all(c[2] for c in checks.values())
+            (m, mf), oks = measured(nls, fine, pp)
             cost = m.cost(args.pass_weight)
             runs.append({"surface": name, "spacing_mm": s, "lambda_max_mm": lam, "angle_deg": ang,
                          "passes": m.lines, "nl_points": m.nl_points, "cost": cost,
                          "max_deviation_mm": round(m.max_deviation_mm, 5), "scallop_mm": round(m.scallop_mm, 5),
-                         "short_steps": m.short_steps, "feasible": ok})
-            if ok and (best is None or cost < best[0]):
-                best = (cost, s, lam, ang, m, pp)
+                         "scallop_fine_mm": round(mf.scallop_mm, 5), "short_steps": m.short_steps,
+                         "feasible": oks[0], "feasible_fine": oks[1]})
+            for g in (0, 1):
+                if oks[g] and (best[g] is None or cost < best[g][0]):
+                    best[g] = (cost, s, lam, ang, (m, mf)[g])
         t_grid = time.perf_counter() - t0
-        fine = None
-        if args.refine > 1:
-            fine = refined(nls, args.refine)
-            fine_scallop = {"grid": None if best is None else
-                            evaluate(fine, best[5], machine, min_step=m_step).scallop_mm}
-            for q, result, *_ in tuned:
-                fine_scallop[q] = evaluate(fine, result.plan_params(), machine, min_step=m_step).scallop_mm
-        for q, result, t_tune, mine, mine_ok in tuned:
-            spacing = result.solution.pick_spacing_mm
-            cost = mine.cost(args.pass_weight)
-            row = {
-                "surface": name,
-                "tuner_scallop_percentile": q,
-                "tuner_angle_deg": result.angle_deg,
-                "tuner_lambda_max_mm": round(result.lambda_max_mm, 4),
-                "tuner_spacing_mm": f"{spacing.min():.3f}-{spacing.max():.3f}",
-                "tuner_predicted_cost": result.prediction.nl_points + args.pass_weight * result.prediction.lines,
-                "tuner_cost": cost,
-                "tuner_scallop_mm": round(mine.scallop_mm, 4),
-                "tuner_feasible": mine_ok,
-                "tuner_s": round(t_tune, 2),
-                "grid_runs": len(grid),
-                "grid_best": "none feasible" if best is None else f"s={best[1]:g} lambda={best[2]:g} angle={best[3]:g}",
-                "grid_cost": None if best is None else best[0],
-                "grid_scallop_mm": None if best is None else round(best[4].scallop_mm, 4),
-                "grid_s": round(t_grid, 1),
-                "tuner_scallop_fine_mm": None if fine is None else round(fine_scallop[q], 4),
-                "grid_scallop_fine_mm": None if fine is None or best is None else round(fine_scallop["grid"], 4),
-                "tuner_vs_grid_pct": None if best is None else round(100.0 * (cost / best[0] - 1), 2),
-                "time_ratio_pct": round(100.0 * t_tune / t_grid, 2),
-            }
-            summary.append(row)
-            print(" ".join(f"{k}={v}" for k, v in row.items()), flush=True)
+        for g, grid_name in enumerate(grids):
+            for q, result, t_tune, mine, oks in tuned:
+                spacing = result.solution.pick_spacing_mm
+                cost = mine[0].cost(args.pass_weight)
+                b = best[g]
+                row = {
+                    "surface": name,
+                    "scallop_grid": grid_name,
+                    "tuner_scallop_percentile": q,
+                    "tuner_angle_deg": result.angle_deg,
+                    "tuner_lambda_max_mm": round(result.lambda_max_mm, 4),
+                    "tuner_spacing_mm": f"{spacing.min():.3f}-{spacing.max():.3f}",
+                    "tuner_predicted_cost": result.prediction.nl_points + args.pass_weight * result.prediction.lines,
+                    "tuner_cost": cost,
+                    "tuner_scallop_mm": round(mine[g].scallop_mm, 4),
+                    "tuner_feasible": oks[g],
+                    "tuner_s": round(t_tune, 2),
+                    "grid_runs": len(grid),
+                    "grid_best": "none feasible" if b is None else f"s={b[1]:g} lambda={b[2]:g} angle={b[3]:g}",
+                    "grid_cost": None if b is None else b[0],
+                    "grid_scallop_mm": None if b is None else round(b[4].scallop_mm, 4),
+                    "grid_s": round(t_grid, 1),
+                    "tuner_vs_grid_pct": None if b is None else round(100.0 * (cost / b[0] - 1), 2),
+                    "time_ratio_pct": round(100.0 * t_tune / t_grid, 2),
+                }
+                summary.append(row)
+                print(" ".join(f"{k}={v}" for k, v in row.items()), flush=True)
 
     os.makedirs(args.out, exist_ok=True)
     keys = list(summary[0])
@@ -185,26 +189,27 @@ def main(argv=None) -> int:
         f"Tolerances on the real output: deviation <= {args.tol} mm, simulated scallop <= {args.scallop} mm, "
         f"no step under {m_step:.3f} mm (feed {params.feed_mm_min:g} mm/min, {args.max_segments_per_s:g} "
         f"segments/s). Cost = NL-points + {args.pass_weight:g} * passes, measured on the planner's toolpath. "
-        f"Grid: spacings {args.spacings} x lambda_max {args.lambdas} x angles {args.angles}.",
+        f"Grid: spacings {args.spacings} x lambda_max {args.lambdas} x angles {args.angles}. Every G-code is "
+        f"simulated over the design's 0.1 mm grid and over the design resampled to 1/{args.refine} of it; "
+        "'scallop grid' says which measurement decides feasibility (and the grid's best) in that row.",
         "",
-        "| surface | tuner percentile | tuner: angle, lambda_max, spacing | "
-        "predicted cost | tuner cost | tuner scallop | meets tol | "
-        "tuner s | grid best | grid cost | grid scallop | grid s (runs) | tuner vs grid | tuner time / grid time | "
-        f"scallop at 1/{args.refine} spacing: tuner, grid |",
+        "| surface | scallop grid | tuner percentile | tuner: angle, lambda_max, spacing | predicted cost | "
+        "tuner cost | tuner scallop | meets tol | tuner s | grid best | grid cost | grid scallop | "
+        "grid s (runs) | tuner vs grid | tuner time / grid time |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in summary:
         md.append(
-            f"| {r['surface']} | {r['tuner_scallop_percentile']:g} | {r['tuner_angle_deg']:g} deg, "
-            f"{r['tuner_lambda_max_mm']:g} mm, "
-            f"{r['tuner_spacing_mm']} mm "
+            f"| {r['surface']} | {r['scallop_grid']} | {r['tuner_scallop_percentile']:g} | "
+            f"{r['tuner_angle_deg']:g} deg, {r['tuner_lambda_max_mm']:g} mm, {r['tuner_spacing_mm']} mm "
             f"| {r['tuner_predicted_cost']:.0f} | {r['tuner_cost']:.0f} | {r['tuner_scallop_mm']} | "
             f"{'yes' if r['tuner_feasible'] else 'NO'} | {r['tuner_s']} | {r['grid_best']} | {r['grid_cost']} | "
             f"{r['grid_scallop_mm']} | {r['grid_s']} ({r['grid_runs']}) | {r['tuner_vs_grid_pct']} % | "
-            f"{r['time_ratio_pct']} % | {r['tuner_scallop_fine_mm']}, {r['grid_scallop_fine_mm']} |"
+            f"{r['time_ratio_pct']} % |"
         )
     md += ["", f"Versions: nozzlepath {nozzlepath.__version__}, numpy {np.__version__}, cvxpy {cvxpy.__version__}, "
-           f"Python {platform.python_version()}, {platform.machine()}. Deterministic: no random draws.", ""]
+           f"Python {platform.python_version()}, {platform.machine()}. Deterministic: no random draws "
+           "(wall times vary with the machine's load).", ""]
     write_text_atomic(os.path.join(args.out, "tune_vs_grid.md"), "\n".join(md))
     write_text_atomic(os.path.join(args.out, "tune_vs_grid.cmd"), cmd.strip() + "\n")
     return 0

@@ -10,7 +10,7 @@ with the tuner's prediction (within 10 %) and tolerances.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -59,26 +59,37 @@ def short_steps(toolpath: Toolpath, min_step: float) -> tuple[int, float]:
     return count, float(shortest) if np.isfinite(shortest) else 0.0
 
 
+def _interior_metrics(gcode: str, zmap, width_mm: float, nozzle, machine: MachineParams) -> dict:
+    """The simulator's interior metrics of ``gcode`` printed over ``zmap`` with beads ``width_mm`` wide."""
+    from nozzlepath.gcode_read import parse_gcode
+    from nozzlepath.simulate import SimulationParams, simulate
+
+    sim_params = SimulationParams(offset_mm=machine.offset_mm, z_offset_mm=machine.z_offset_mm,
+                                  bead_width_mm=width_mm, filament_diameter_mm=nozzle.filament_diameter_mm)
+    return simulate(parse_gcode(gcode, source="tuned plan"), zmap, sim_params).report["interior"]
+
+
 def evaluate(nls: NLSurface, plan_params: PlanParams, machine: MachineParams, *, min_step: float,
              progress: bool = False) -> Measured:
     """Plan, write, read back and simulate; the measured counts, deviation and scallop."""
     from nozzlepath.gcode import gcode_text
-    from nozzlepath.gcode_read import parse_gcode
     from nozzlepath.planner import plan
-    from nozzlepath.simulate import SimulationParams, simulate
 
     tp = plan(nls, None, plan_params, progress=progress)
     text = gcode_text(tp, machine)
-    sim_params = SimulationParams(offset_mm=machine.offset_mm, z_offset_mm=machine.z_offset_mm,
-                                  bead_width_mm=plan_params.width_mm,
-                                  filament_diameter_mm=nls.nozzle.filament_diameter_mm)
-    sim = simulate(parse_gcode(text, source="tuned plan"), nls.zmap, sim_params).report["interior"]
+    sim = _interior_metrics(text, nls.zmap, plan_params.width_mm, nls.nozzle, machine)
     n_short, shortest = short_steps(tp, min_step)
     return Measured(
         toolpath=tp, gcode=text, lines=tp.n_lines, runs=tp.n_passes, nl_points=tp.n_points,
         max_deviation_mm=tp.max_deviation_mm, scallop_mm=sim["scallop_mm"], rms_mm=sim["rms_mm"],
         short_steps=n_short, min_step_mm=shortest, print_time_s=tp.est_print_time_s(machine),
     )
+
+
+def resimulated(measured: Measured, zmap, nozzle, machine: MachineParams) -> Measured:
+    """``measured`` with its G-code printed again over ``zmap`` (e.g. the design on a finer grid)."""
+    sim = _interior_metrics(measured.gcode, zmap, measured.toolpath.params.width_mm, nozzle, machine)
+    return replace(measured, scallop_mm=sim["scallop_mm"], rms_mm=sim["rms_mm"])
 
 
 def tolerance_checks(measured: Measured, tol_mm: float, scallop_tol_mm: float) -> dict:

@@ -306,3 +306,13 @@ def test_fit_window_sees_a_wide_curve_and_misses_a_narrow_bump():
     seen, unseen = fit_curvature(kappa, inside, 40)
     assert np.allclose(seen[0, 30:170], 0.05) and np.allclose(unseen[0], 0.0)
     assert unseen[1, 101] > 0.4 and seen[1, 101] < 0.1
+
+
+def test_resimulated_on_the_same_grid_gives_the_same_scallop(cylinder):
+    from nozzlepath.toolpath import MachineParams
+    from optim.verify import evaluate, resimulated
+
+    r = tune(cylinder, TuneParams(scallop_mm=0.1))
+    m = evaluate(cylinder, r.plan_params(), MachineParams(), min_step=0.1)
+    again = resimulated(m, cylinder.zmap, cylinder.nozzle, MachineParams())
+    assert again.scallop_mm == m.scallop_mm and again.nl_points == m.nl_points

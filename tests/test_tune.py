@@ -316,3 +316,17 @@ def test_resimulated_on_the_same_grid_gives_the_same_scallop(cylinder):
     m = evaluate(cylinder, r.plan_params(), MachineParams(), min_step=0.1)
     again = resimulated(m, cylinder.zmap, cylinder.nozzle, MachineParams())
     assert again.scallop_mm == m.scallop_mm and again.nl_points == m.nl_points
+
+
+def test_holes_and_missing_rows_are_counted_as_the_planner_runs_them():
+    from optim.verify import verify
+
+    xx, yy = _grid()
+    z = 3.0 + 0.02 * (xx - 4.0) ** 2
+    z[(xx - 4.0) ** 2 + (yy - 4.0) ** 2 < 2.0**2] = np.nan  # a hole: passes break and resume
+    z[60:, :] = np.nan                                       # no material at the top
+    nls = _nls(z)
+    r = tune(nls, TuneParams(scallop_mm=0.1, n_bands=6))
+    assert r.prediction.runs > r.prediction.lines  # passes across the hole are two runs
+    check = verify(r, nls)
+    assert check.errors()["passes"] <= 0.10 and check.errors()["nl_points"] <= 0.10, check.errors()

@@ -7,7 +7,8 @@ check), with heights from ``NLSurface.height_at`` (the NL-point height). NL-poin
 lie anywhere on the segment, their heights from the planner's own point kernel
 (``nozzlepath.nlfield.height``, the same function); the deviation of an NL-line is measured
 against every sample strictly between its ends, so a step costs one height evaluation and a
-loop over the samples under the line, and no sampling of the NL-surface.
+loop over the samples under the line, and no sampling of the NL-surface (or, on request, the
+planner's own line check, :func:`nl_line_deviation`).
 """
 
 from __future__ import annotations
@@ -168,11 +169,11 @@ def _within(fld, z, spacing, u_start, v, s0, z0, s1, exact, tol_mm):
 def greedy_end(fld, z, spacing, u_start, v, s0, z0, reach_mm, step_min_mm, length_mm, exact, tol_mm):
     """The farthest step end (feed distance) within ``reach_mm`` of s0 whose line deviates by at most tol.
 
-    Lines are checked by :func:`nl_line_deviation` (``exact`` as there).
     Candidates, farthest first, each taken through :func:`advance` (as a step would be): the full
     reach, then the samples back to s0. Between the farthest candidate within tol and the nearer
     failing one beyond it, the end is bisected (``GREEDY_BISECTIONS`` times) for the farthest
-    within tol. The shortest step if no candidate stays within tol.
+    within tol. The shortest step if no candidate stays within tol. Lines are checked by
+    :func:`nl_line_deviation` (``exact`` as there).
     """
     far = advance(s0, reach_mm, step_min_mm, length_mm)
     if _within(fld, z, spacing, u_start, v, s0, z0, far, exact, tol_mm):

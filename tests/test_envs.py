@@ -379,6 +379,7 @@ def test_surface_curvature_follows_its_range():
     """One bump, no slope scaling: its peak curvature |A| / s^2 lies in the requested range."""
     spec = SurfaceSpec(size_mm=30.0, n_features=(1, 1), kinds=("bump",), feature_size_mm=(3.0, 3.0),
                        curvature_per_mm=(0.02, 0.04), max_slope_deg=89.0)
+    checked = 0
     for seed in range(5):
         z = random_heights(np.random.default_rng(seed), spec) - spec.base_height_mm
         i, j = np.unravel_index(np.argmax(np.abs(z)), z.shape)
@@ -386,6 +387,11 @@ def test_surface_curvature_follows_its_range():
             continue  # bump centred near the edge: its peak is not on the grid
         kappa = abs(z[i, j]) / 9.0
         assert 0.02 * 0.99 <= kappa <= 0.04 * 1.01
+        # and the discrete curvature at the peak agrees: |z_xx| = |A| / s^2 at a Gaussian's centre
+        z_xx = (z[i, j + 1] - 2 * z[i, j] + z[i, j - 1]) / spec.spacing_mm**2
+        assert abs(z_xx) == pytest.approx(kappa, rel=0.02)
+        checked += 1
+    assert checked >= 3
 
 
 @pytest.mark.parametrize(

@@ -8,10 +8,12 @@ measures, on pass-parallel sample lines through the NL-surface:
 * the inclination across the passes, tan(alpha_p) = |dz/dv| (largest in the band, for the cos rule,
   and a percentile of its samples, for the scallop model);
 * the curvature across the passes, kappa_p = |z_vv| / (1 + z_v^2)^1.5 (the same percentile);
-* the curvature along the passes, kappa_f = |z_uu| / (1 + z_u^2)^1.5, split into what the planner's
-  circle fit sees (its mean over the fit's window) as a histogram of arc length (``n_bins`` groups of
-  equal arc length, each represented by its largest curvature), and what it cannot see (the excess
-  over that mean: features narrower than the window), whose largest value bounds lambda_max;
+* the curvature along the passes, kappa_f = |z_uu| / (1 + z_u^2)^1.5, as a histogram of arc length
+  (``n_bins`` groups of equal arc length, each represented by its largest curvature): the planner's
+  steps follow it (its circle fit where the fit sees the curvature, its line check where not); and
+  the part of it the circle fit cannot see (the excess over its mean across the fit's window:
+  features narrower than the window), which bounds lambda_max (leaving out the rarest
+  ``UNSEEN_ARC_SHARE`` of the band's arc);
 * the arc length of the NL-surface along u per unit of pick width, and the number of material runs a
   pass crosses (each run is one NL-line, with one more NL-point than steps).
 
@@ -43,9 +45,14 @@ FLAT_CURVATURE_PER_MM = 1e-6
 #: Slopes below this count as level; keeps every GP parameter positive.
 LEVEL_SLOPE = 1e-6
 #: Curvature radii below this many grid spacings are kinks (C1 breaks at the grid's resolution: the cone's
-#: foot at a wall, a crease): no step length follows them, the planner's line check breaks its steps there,
-#: and they do not bound lambda_max.
+#: foot at a wall, a crease): no step length follows them (the planner's line check breaks its steps
+#: there), so they count at this radius for the steps and do not bound lambda_max.
 KINK_RADIUS_NODES = 2.0
+#: A step's curvature is the largest within this share of the fit's window around it (centred).
+STEP_WINDOW_SHARE = 0.5
+#: The fit's blind spots that bound lambda_max are taken at this share of a band's arc from the top:
+#: rarer ones (isolated creases) are left to the planner's line check, which shortens its steps there.
+UNSEEN_ARC_SHARE = 0.01
 
 
 @dataclass(frozen=True)
@@ -154,6 +161,26 @@ def sample_lines(deriv: SurfaceDerivatives, frame: RasterFrame, v_mm, u_max_mm: 
     )
 
 
+def step_curvature(samples: LineSamples, spacing_mm: float, fit_window_mm: float) -> np.ndarray:
+    """The curvature (1/mm) the planner's step at each sample answers to, (n_lines, n_u), 0 off the part.
+
+    The planner's steps follow the curvature under them (its circle fit where the fit sees it, its
+    line check where not), and a step spans the curvature along it: the largest within
+    ``STEP_WINDOW_SHARE`` of the fit's window around the sample. Kinks count at the kink radius.
+    """
+    kink = 1.0 / (KINK_RADIUS_NODES * spacing_mm)
+    window = int(round(STEP_WINDOW_SHARE * fit_window_mm / samples.du_mm))
+    return running_max(np.minimum(samples.kappa_feed, kink), samples.inside, window)
+
+
+def running_max(values, inside, window_samples: int) -> np.ndarray:
+    """Largest value of each row over the ``window_samples`` centred on each sample on the part (0 off it)."""
+    from scipy.ndimage import maximum_filter1d
+
+    v = np.where(inside & np.isfinite(values), values, 0.0)
+    return np.where(inside, maximum_filter1d(v, size=max(int(window_samples), 1), axis=1, mode="constant"), 0.0)
+
+
 def fit_curvature(kappa, inside, window_samples: int) -> tuple[np.ndarray, np.ndarray]:
     """Split feed curvature into what the planner's circle fit sees and what it cannot see (1/mm, >= 0).
 
@@ -191,9 +218,10 @@ class BandGeometry:
     arc_mm : (n_bands, n_bins) float, mm
         Mean arc length of the NL-surface along a pass, per curvature bin.
     kappa_feed : (n_bands, n_bins) float, 1/mm
-        Largest feed curvature the circle fit sees (:func:`fit_curvature`) in each bin.
+        Largest feed curvature in each bin (kinks counted at the kink radius).
     kappa_unseen : (n_bands,) float, 1/mm
-        Largest feed curvature the planner's circle fit cannot see (:func:`fit_curvature`), kinks left out.
+        Feed curvature the planner's circle fit cannot see (:func:`fit_curvature`) at the band's top
+        ``UNSEEN_ARC_SHARE`` of arc; kinks left out.
     runs : (n_bands,) float
         Mean number of material runs (NL-lines) a pass in the band crosses.
     tan_pick : (n_bands,) float
@@ -230,6 +258,18 @@ class BandGeometry:
 def _nanmax(a, floor):
     a = np.where(np.isfinite(a), a, -np.inf)
     return max(float(np.max(a, initial=-np.inf)), floor)
+
+
+def _arc_quantile(values, ds, share, floor):
+    """The value that ``share`` of the arc length (weights ``ds``) lies above; NaN counts as 0."""
+    v = np.where(np.isfinite(values), values, 0.0).ravel()
+    w = ds.ravel()
+    keep = w > 0
+    if not keep.any():
+        return floor
+    order = np.argsort(v[keep], kind="stable")
+    v, cum = v[keep][order], np.cumsum(w[keep][order])
+    return max(float(v[min(int(np.searchsorted(cum, (1.0 - share) * cum[-1])), v.size - 1)]), floor)
 
 
 def _percentile(a, inside, q, floor):
@@ -294,8 +334,9 @@ def measure_bands(deriv: SurfaceDerivatives, angle_deg: float, n_bands: int, n_b
     v_lines = (np.arange(n_bands)[:, None] * band_w + offsets[None, :]).ravel()
     samples = sample_lines(deriv, frame, v_lines, u_max, BAND_SAMPLE_NODES)
     window = int(round(fit_window_mm / samples.du_mm))
-    seen, unseen = fit_curvature(samples.kappa_feed, samples.inside, window)
-    unseen = np.where(samples.kappa_feed * KINK_RADIUS_NODES * h < 1.0, unseen, 0.0)
+    _, unseen = fit_curvature(samples.kappa_feed, samples.inside, window)
+    unseen = np.where(samples.kappa_feed < 1.0 / (KINK_RADIUS_NODES * h), unseen, 0.0)
+    local = step_curvature(samples, h, fit_window_mm)
     arc = np.zeros((n_bands, n_bins))
     kap_f = np.full((n_bands, n_bins), FLAT_CURVATURE_PER_MM)
     kap_u, runs = np.full(n_bands, FLAT_CURVATURE_PER_MM), np.zeros(n_bands)
@@ -305,9 +346,9 @@ def measure_bands(deriv: SurfaceDerivatives, angle_deg: float, n_bands: int, n_b
     for b in range(n_bands):
         rows = slice(b * per_band, (b + 1) * per_band)
         has[b] = bool(samples.inside[rows].any())
-        a, k = _arc_bins(samples.ds_mm[rows], seen[rows], n_bins)
+        a, k = _arc_bins(samples.ds_mm[rows], local[rows], n_bins)
         arc[b], kap_f[b] = a / per_band, k
-        kap_u[b] = _nanmax(unseen[rows], FLAT_CURVATURE_PER_MM)
+        kap_u[b] = _arc_quantile(unseen[rows], samples.ds_mm[rows], UNSEEN_ARC_SHARE, FLAT_CURVATURE_PER_MM)
         runs[b] = samples.runs[rows].mean()
         inside = samples.inside[rows]
         tan_p[b] = _nanmax(samples.tan_pick[rows], LEVEL_SLOPE)

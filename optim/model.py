@@ -24,7 +24,7 @@ Constraints, each a named group (the names the report and the error messages use
 * ``min_spacing``: s_b >= ``--min-spacing``;
 * ``smooth``: s_(b+1) / s_b and s_b / s_(b+1) <= the largest neighbour ratio;
 * ``step_rule``: step_bk <= lambda_max (the planner never steps further than lambda_max);
-* ``chord``: step_bk^2 * kappa_f,bk / 8 <= tol (the circle fit's chord step, where the fit sees the curvature);
+* ``chord``: step_bk^2 * kappa_f,bk / 8 <= tol (the chord step; the planner's fit or its line check holds it);
 * ``chord_unseen``: lambda_max^2 * kappa_unseen,b / 8 <= tol (features the fit cannot see: ``optim.geometry``);
 * ``lambda_cap``: lambda_max <= the cap;
 * ``segment_rate``: feed / step_bk <= the controller's segments per second.

@@ -4,7 +4,8 @@ The GP counts passes and NL-points in the continuum (W / s passes per band). Onc
 schedule, this module counts them the way the planner lays them out: pass after pass from the first
 (the part's lowest v), each at the previous one's v plus ``min(schedule spacing, w * cos(alpha_p))``
 (alpha_p the steepest cross-slope along the previous pass); along each pass, every material run is an
-NL-line of ``ceil(integral ds / step) + 1`` NL-points with ``step = min(lambda_max, sqrt(8 tol / kappa_f))``;
+NL-line of ``ceil(integral ds / step) + 1`` NL-points with ``step = min(lambda_max, sqrt(8 tol / kappa))``,
+kappa the curvature the step answers to (:func:`optim.geometry.step_curvature`);
 the perimeters (the part's boundary loops, printed first) add their edges' steps at lambda_max.
 It uses the same sample lines as :mod:`optim.geometry`; it does not run the planner.
 """
@@ -19,7 +20,7 @@ import numpy as np
 from nozzlepath.planner import MIN_STEP_CELLS, raster_frame
 from nozzlepath.toolpath import PlanParams
 
-from .geometry import PerimeterGeometry, SurfaceDerivatives, sample_lines
+from .geometry import PerimeterGeometry, SurfaceDerivatives, sample_lines, step_curvature
 from .model import chord_step_mm
 
 
@@ -66,6 +67,7 @@ def predict(
     feed_mm_min: float,
     travel_feed_mm_min: float,
     lift_mm: float,
+    fit_window_mm: float,
 ) -> Prediction:
     """Count the planner's raster lines, NL-lines and NL-points for ``params`` (angle, schedule, lambda_max).
 
@@ -79,6 +81,8 @@ def predict(
     feed_mm_min, travel_feed_mm_min : float, mm/min
     lift_mm : float, mm
         Height of the lift and descent of each travel (for the travel estimate).
+    fit_window_mm : float, mm
+        Span of the planner's circle fit, as for :func:`optim.geometry.measure_bands`.
     """
     frame, u_max, v_max = raster_frame(deriv.nls.zmap, params.angle_deg)
     v_list = []
@@ -93,7 +97,7 @@ def predict(
         v += min(params.pick_cap_mm(v), params.width_mm * math.cos(math.atan(tan_max)))
         v = v if v < v_max - 1e-6 else v_max
     lines = sample_lines(deriv, frame, np.array(v_list), u_max)
-    kappa = np.where(np.isfinite(lines.kappa_feed), lines.kappa_feed, 0.0)
+    kappa = step_curvature(lines, deriv.nls.zmap.spacing_mm, fit_window_mm)
     step = np.minimum(params.lambda_max_mm, chord_step_mm(kappa, params.tol_mm))
     steps = np.where(lines.inside, lines.ds_mm / step, 0.0)
     step_min = MIN_STEP_CELLS * deriv.nls.zmap.spacing_mm

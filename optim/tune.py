@@ -366,7 +366,7 @@ def tune(nls: NLSurface, params: TuneParams | None = None, *, progress: bool = F
     plan_p = PlanParams(width_mm=params.width_mm, lambda_max_mm=sol.lambda_max_mm, tol_mm=params.tol_mm,
                         angle_deg=result_angle, pick_schedule_mm=schedule, perimeters=params.perimeters)
     pred = predict(deriv, perim, plan_p, feed_mm_min=params.feed_mm_min, travel_feed_mm_min=params.travel_feed_mm_min,
-                   lift_mm=params.clearance_mm)
+                   lift_mm=params.clearance_mm, fit_window_mm=params.lambda_cap_mm)
     scallop = cusp_mm(sol.pick_spacing_mm, params.width_mm, bead_h, geom.tan_pick_scallop, geom.kappa_pick)
     return TuneResult(params, result_angle, geom, sol, pred, tuple(candidates), float(bead_h), scallop, solve_s,
                       time.perf_counter() - t0)

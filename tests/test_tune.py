@@ -330,3 +330,18 @@ def test_holes_and_missing_rows_are_counted_as_the_planner_runs_them():
     assert r.prediction.runs > r.prediction.lines  # passes across the hole are two runs
     check = verify(r, nls)
     assert check.errors()["passes"] <= 0.10 and check.errors()["nl_points"] <= 0.10, check.errors()
+
+
+def test_ripple_finer_than_the_fit_window_bounds_lambda_max():
+    from optim.verify import verify
+
+    xx, _ = _grid()
+    nls = _nls(3.0 + 0.01 * np.sin(2 * np.pi * xx / 1.6))  # 1.6 mm waves under a 2 mm circle-fit window
+    r = tune(nls, TuneParams(scallop_mm=0.2))
+    assert "chord_unseen" in r.solution.active
+    unseen = r.geometry.kappa_unseen.max()
+    assert r.lambda_max_mm == pytest.approx(math.sqrt(8 * 0.01 / unseen), rel=1e-4)
+    assert r.lambda_max_mm < 0.9 * r.params.lambda_cap_mm
+    check = verify(r, nls)
+    assert check.errors()["nl_points"] <= 0.10, check.errors()
+    assert check.measured.max_deviation_mm <= 0.01 * (1 + 1e-9)

@@ -30,7 +30,8 @@ class Prediction:
 
     ``lines``: raster lines visited (as ``Toolpath.n_lines``); ``runs``: NL-lines (extruding runs); ``nl_points``;
     ``extrude_length_mm``: arc length of all NL-lines; ``travel_length_mm``: a oneway estimate (back
-    along each line, plus the lifts); ``print_time_s`` at the feeds.
+    along each line, plus the lifts); ``print_time_s`` at the feeds; ``pass_v_mm`` (lines,) the pick
+    coordinate of each raster line, mm from the first.
     """
 
     lines: int

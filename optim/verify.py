@@ -150,6 +150,7 @@ class Verification:
             "actual_scallop_mm": m.scallop_mm,
             "actual_rms_mm": m.rms_mm,
             "actual_short_steps": m.short_steps,
+            "segment_min_step_mm": self.segment_min_step_mm,
             "actual_min_step_mm": m.min_step_mm,
             "actual_print_time_s": m.print_time_s,
             "prediction_error_passes": err["passes"],

@@ -41,6 +41,7 @@ ROOT = os.path.dirname(HERE)
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
+import matplotlib  # noqa: E402
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.ticker import NullFormatter, ScalarFormatter  # noqa: E402
@@ -135,7 +136,8 @@ def pareto_figure(summary: list[dict], tol: float, agent_names=()) -> Figure:
     axes = np.atleast_2d(fig.subplots(len(sets), 2, squeeze=False))
     agents = set(agent_names)
     names = list(dict.fromkeys(r["policy"] for r in summary))
-    colors = {n: f"C{k % 10}" for k, n in enumerate(names)}
+    palette = matplotlib.colormaps["tab10" if len(names) <= 10 else "tab20"].colors
+    colors = {n: palette[k % len(palette)] for k, n in enumerate(names)}
     for row_axes, set_name in zip(axes, sets, strict=True):
         rows = [r for r in summary if r["set"] == set_name]
         for ax, key, scale, label in ((row_axes[0], "share_over_tol", 1.0, "share of NL-lines over tol"),

@@ -4,6 +4,8 @@ import importlib.util
 import math
 import os
 import pickle
+import subprocess
+import sys
 
 import gymnasium as gym
 import numpy as np
@@ -66,6 +68,11 @@ def test_env_checkers(env_id):
     check_env(env.unwrapped)
     sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
     sb3_checker.check_env(gym.make(env_id, surface_spec=SMALL).unwrapped, warn=True)
+
+
+def test_envs_need_neither_torch_nor_sb3():
+    code = "import sys, envs, envs.step_length; sys.exit(any(m in sys.modules for m in ('torch', 'stable_baselines3')))"
+    assert subprocess.run([sys.executable, "-c", code], cwd=REPO).returncode == 0
 
 
 def test_registered_ids_and_spaces():
@@ -482,6 +489,9 @@ def test_training_smoke(tmp_path, algo):
                      "--seed", "0", "--log-folder", str(out), "--eval-freq", "128", "--quiet"])
     assert rc == 0
     assert (out / "model.zip").exists() and (out / "config.yaml").exists() and (out / "command.txt").exists()
+    assert (out / "evaluations.npz").exists()
+    if importlib.util.find_spec("tensorboard") is not None:
+        assert any((out / "runs").rglob("events.out.tfevents.*"))
     from stable_baselines3 import DQN, PPO
 
     model = {"ppo": PPO, "dqn": DQN}[algo].load(out / "model.zip")

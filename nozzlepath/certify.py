@@ -45,7 +45,7 @@ def _row_pass(base, cj, c0, c1, out):
         _slide_line(line, nx, c0, c1, np.empty(m), np.empty(m), out[i])
 
 
-_CHUNK = 64
+_CHUNK = 32
 
 
 @numba.njit(cache=True, parallel=True)

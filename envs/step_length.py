@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from nozzlepath.checks import number
 from nozzlepath.cspace import nl_surface
 from nozzlepath.errors import NozzlePathError, ParameterError
 from nozzlepath.nlfield import SAMPLE_CELLS
@@ -39,15 +40,7 @@ LINE_CHECKS = ("samples", "planner")
 
 def _number(name: str, value, low: float, high: float = math.inf, *, low_open: bool = True) -> float:
     """``value`` as a finite float in (low, high] (or [low, high]); ParameterError naming the range otherwise."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a number, got {value!r}") from None
-    above = v > low if low_open else v >= low
-    if not (math.isfinite(v) and above and v <= high):
-        interval = f"{'(' if low_open else '['}{low}, {high}]"
-        raise ParameterError(f"{name} must be finite and in {interval}, got {value!r}")
-    return v
+    return number(name, value, low=low, low_open=low_open, high=None if high == math.inf else high)
 
 
 def _fractions(name: str, values) -> np.ndarray:

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from nozzlepath.bead import bead_height_mm
+from nozzlepath.checks import number
 from nozzlepath.cspace import NLSurface
 from nozzlepath.errors import ParameterError
 from nozzlepath.extrusion import filament_per_mm
@@ -35,21 +36,6 @@ DEFAULT_ANGLE_STEP_DEG = 15.0
 #: Each band's cusp is held under --scallop at this percentile of its cross-slope: the simulator's scallop
 #: is a median over the part, and a band's steepest tenth is where its cusps peak.
 DEFAULT_SCALLOP_PERCENTILE = 90.0
-
-
-def _number(name, value, *, low=None, low_open=False, integer=False):
-    """``value`` as a float (or int); ParameterError naming the option and its valid range otherwise."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ParameterError(f"{name} must be finite, got {value!r}")
-    if integer and v != int(v):
-        raise ParameterError(f"{name} must be a whole number, got {value!r}")
-    if low is not None and (v <= low if low_open else v < low):
-        raise ParameterError(f"{name} must be {'>' if low_open else '>='} {low}, got {value!r}")
-    return int(v) if integer else v
 
 
 @dataclass(frozen=True)
@@ -118,29 +104,29 @@ class TuneParams:
         s = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
         for name in ("width_mm", "tol_mm", "scallop_mm", "lambda_cap_mm", "feed_mm_min", "travel_feed_mm_min",
                      "max_segments_per_s"):
-            s(name, _number(name, getattr(self, name), low=0.0, low_open=True))
+            s(name, number(name, getattr(self, name), low=0.0, low_open=True))
         for name in ("min_spacing_mm", "bead_height_mm"):
             if getattr(self, name) is not None:
-                s(name, _number(name, getattr(self, name), low=0.0, low_open=True))
+                s(name, number(name, getattr(self, name), low=0.0, low_open=True))
         if self.min_spacing_mm is None:
             s("min_spacing_mm", self.width_mm / 2.0)
         if self.min_spacing_mm > self.width_mm:
             raise ParameterError(f"min_spacing_mm must be <= width_mm = {self.width_mm}, got {self.min_spacing_mm}")
-        q = _number("scallop_percentile", self.scallop_percentile, low=0.0, low_open=True)
+        q = number("scallop_percentile", self.scallop_percentile, low=0.0, low_open=True)
         if q > 100.0:
             raise ParameterError(f"scallop_percentile must be in (0, 100], got {q}")
         s("scallop_percentile", q)
-        s("max_spacing_ratio", _number("max_spacing_ratio", self.max_spacing_ratio, low=1.0))
-        s("n_bands", _number("n_bands", self.n_bands, low=1, integer=True))
-        s("n_bins", _number("n_bins", self.n_bins, low=1, integer=True))
-        s("pass_weight", _number("pass_weight", self.pass_weight, low=0.0))
+        s("max_spacing_ratio", number("max_spacing_ratio", self.max_spacing_ratio, low=1.0))
+        s("n_bands", number("n_bands", self.n_bands, low=1, integer=True))
+        s("n_bins", number("n_bins", self.n_bins, low=1, integer=True))
+        s("pass_weight", number("pass_weight", self.pass_weight, low=0.0))
         if self.angle_deg is not None:
-            s("angle_deg", _number("angle_deg", self.angle_deg))
-        step = _number("angle_step_deg", self.angle_step_deg, low=0.0, low_open=True)
+            s("angle_deg", number("angle_deg", self.angle_deg))
+        step = number("angle_step_deg", self.angle_step_deg, low=0.0, low_open=True)
         if step > 180.0:
             raise ParameterError(f"angle_step_deg must be in (0, 180], got {step}")
         s("angle_step_deg", step)
-        s("clearance_mm", _number("clearance_mm", self.clearance_mm, low=0.0))
+        s("clearance_mm", number("clearance_mm", self.clearance_mm, low=0.0))
         if not isinstance(self.perimeters, (bool, np.bool_)):
             raise ParameterError(f"perimeters must be True or False, got {self.perimeters!r}")
         s("perimeters", bool(self.perimeters))

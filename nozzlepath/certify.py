@@ -34,61 +34,69 @@ def _slide_line(g, n, lo, hi, pre, suf, res):
 
 
 @numba.njit(cache=True, parallel=True)
-def _row_pass(base, cj, c0, c1, out):
-    """out[i, j] = max over column offsets dx in [c0, c1] of base[i, j + dx] - cj * (j + dx); -inf off the map."""
+def _row_passes(base, specs, out):
+    """out[k, i, j] = max over column offsets dx in [c0, c1] of base[i, j + dx] - cj * (j + dx).
+
+    specs[k] = (cj, c0, c1).
+    """
     ny, nx = base.shape
-    m = nx + c1 - c0
     for i in numba.prange(ny):
         line = np.empty(nx)
-        for j in range(nx):
-            line[j] = base[i, j] - cj * j
-        _slide_line(line, nx, c0, c1, np.empty(m), np.empty(m), out[i])
+        for k in range(specs.shape[0]):
+            cj, c0, c1 = specs[k, 0], int(specs[k, 1]), int(specs[k, 2])
+            for j in range(nx):
+                line[j] = base[i, j] - cj * j
+            m = nx + c1 - c0
+            _slide_line(line, nx, c0, c1, np.empty(m), np.empty(m), out[k, i])
 
 
 _CHUNK = 32
 
 
 @numba.njit(cache=True, parallel=True)
-def _col_pass_min(src, ci, r0, r1, cj, extra, acc):
-    """acc = min(acc, W + ci*i + cj*j + extra), W[i, j] = max over dy in [r0, r1] of src[i + dy, j] - ci * (i + dy).
+def _column_groups(rows, base, terms, groups, ok):
+    """ok &= for every group: min over its terms of the term's bound <= base.
 
-    The van Herk blocks run down the rows for a chunk of columns at a time, so every access is
-    along a row.
+    A term (k, ci, r0, r1, cj, extra) bounds max over row offsets dy in [r0, r1] of
+    rows[k, i + dy, j] - ci * (i + dy), plus ci*i + cj*j + extra; ``groups`` holds each group's first
+    term (terms are sorted by group, a final entry closes the last). The van Herk blocks run down the
+    rows for a chunk of columns at a time, so every access is along a row.
     """
-    ny, nx = src.shape
-    width = r1 - r0 + 1
-    m = ny + width - 1
+    ny, nx = base.shape
     for cb in numba.prange((nx + _CHUNK - 1) // _CHUNK):
         j0 = cb * _CHUNK
         w = min(_CHUNK, nx - j0)
-        pre = np.empty((m, w))
-        suf = np.empty((m, w))
-        for k0 in range(0, m, width):
-            k1 = min(k0 + width, m)
-            for k in range(k0, k1):
-                t = k + r0
+        acc = np.empty((ny, w))
+        for g in range(groups.shape[0] - 1):
+            acc[:] = np.inf
+            for t in range(groups[g], groups[g + 1]):
+                k = int(terms[t, 0])
+                ci, r0, r1, cj, extra = terms[t, 1], int(terms[t, 2]), int(terms[t, 3]), terms[t, 4], terms[t, 5]
+                width = r1 - r0 + 1
+                m = ny + width - 1
+                pre = np.empty((m, w))
+                suf = np.empty((m, w))
+                for q0 in range(0, m, width):
+                    q1 = min(q0 + width, m)
+                    for q in range(q0, q1):
+                        r = q + r0
+                        for jj in range(w):
+                            v = rows[k, r, j0 + jj] - ci * r if 0 <= r < ny else -np.inf
+                            pre[q, jj] = v if q == q0 else max(pre[q - 1, jj], v)
+                    for q in range(q1 - 1, q0 - 1, -1):
+                        r = q + r0
+                        for jj in range(w):
+                            v = rows[k, r, j0 + jj] - ci * r if 0 <= r < ny else -np.inf
+                            suf[q, jj] = v if q == q1 - 1 else max(suf[q + 1, jj], v)
+                for i in range(ny):
+                    for jj in range(w):
+                        v = max(suf[i, jj], pre[i + width - 1, jj]) + ci * i + cj * (j0 + jj) + extra
+                        if v < acc[i, jj]:
+                            acc[i, jj] = v
+            for i in range(ny):
                 for jj in range(w):
-                    v = src[t, j0 + jj] - ci * t if 0 <= t < ny else -np.inf
-                    pre[k, jj] = v if k == k0 else max(pre[k - 1, jj], v)
-            for k in range(k1 - 1, k0 - 1, -1):
-                t = k + r0
-                for jj in range(w):
-                    v = src[t, j0 + jj] - ci * t if 0 <= t < ny else -np.inf
-                    suf[k, jj] = v if k == k1 - 1 else max(suf[k + 1, jj], v)
-        for i in range(ny):
-            for jj in range(w):
-                j = j0 + jj
-                v = max(suf[i, jj], pre[i + width - 1, jj]) + ci * i + cj * j + extra
-                if v < acc[i, j]:
-                    acc[i, j] = v
-
-
-def _window_bound(base, rows, r0, r1, c0, c1, extra):
-    """max over offsets [r0, r1] x [c0, c1] of base, plus ``extra``: the bound of a flat part of the nozzle."""
-    _row_pass(base, 0.0, c0, c1, rows)
-    acc = np.full(base.shape, np.inf)
-    _col_pass_min(rows, 0.0, r0, r1, 0.0, extra, acc)
-    return acc
+                    if not acc[i, jj] <= base[i, j0 + jj]:
+                        ok[i, j0 + jj] = False
 
 
 def certify(z: np.ndarray, nozzle: Nozzle, h: float) -> np.ndarray:
@@ -101,39 +109,45 @@ def certify(z: np.ndarray, nozzle: Nozzle, h: float) -> np.ndarray:
     sliding-window maximum of the correspondingly tilted surface bounds every sample's
     S(p) - T(p - q) there; the row pass of a tilt serves both quadrants of a half. The shoulder's
     and block's flat heights are bounded by window maxima of S itself. Where every bound stays
-    at or below S(q), z_NL(q) = S(q) exactly.
+    at or below S(q), z_NL(q) = S(q) exactly. All windows run in one row kernel and one column
+    kernel, so small maps pay two parallel launches, not twenty.
     """
     base = np.where(np.isfinite(z), z, -np.inf)
     c = nozzle.cone_slope * h
-    rt = nozzle.tip_radius_mm / h
+    tip = c * nozzle.tip_radius_mm / h
     r = int(math.floor(math.sqrt((nozzle.reach_radius_mm / h) ** 2 + FOOTPRINT_EPS)))
-    ok = np.isfinite(z)
-    rows = np.empty(z.shape)
-    if nozzle.reach_radius_mm > nozzle.cone_radius_mm and r > 0:
-        # Within the cone the cap at cone_h is never reached (a|dx| + b|dy| <= r); the shoulder
-        # beyond it needs its own bound.
-        ok &= _window_bound(base, rows, -r, r, -r, r, -nozzle.cone_height_mm) <= base
+    specs, groups = [], []  # row-pass specs (cj, c0, c1); groups of column terms (k, ci, r0, r1, cj, extra)
+    if r > 0:
+        d = 1 / math.sqrt(2)
+        for sx, (c0, c1) in ((1, (1, r)), (-1, (-r, -1))):
+            upper, lower = [], []
+            for a, b in ((1.0, 0.0), (0.0, 1.0), (d, d)):
+                specs.append((c * a * sx, c0, c1))
+                k = len(specs) - 1
+                upper.append((k, c * b, 0, r, c * a * sx, tip))  # dy >= 0
+                lower.append((k, -c * b, -r, -1, c * a * sx, tip))  # dy <= -1
+            groups += [upper, lower]
+        specs.append((0.0, 0, 0))  # the column dx = 0 above and below the node: r = |dy| exactly
+        k = len(specs) - 1
+        groups += [[(k, c, 1, r, 0.0, tip)], [(k, -c, -r, -1, 0.0, tip)]]
+        if nozzle.reach_radius_mm > nozzle.cone_radius_mm:
+            # Within the cone the cap at cone_h is never reached (a|dx| + b|dy| <= r); the shoulder
+            # beyond it needs its own bound.
+            specs.append((0.0, -r, r))
+            groups.append([(len(specs) - 1, 0.0, -r, r, 0.0, -nozzle.cone_height_mm)])
     if nozzle.has_block:
         x0, x1, y0, y1 = (v / h for v in nozzle.block_bounds_mm())
         lo_j, hi_j = math.ceil(x0 - FOOTPRINT_EPS), math.floor(x1 + FOOTPRINT_EPS)
         lo_i, hi_i = math.ceil(y0 - FOOTPRINT_EPS), math.floor(y1 + FOOTPRINT_EPS)
         if lo_j <= hi_j and lo_i <= hi_i:
-            ok &= _window_bound(base, rows, lo_i, hi_i, lo_j, hi_j, -nozzle.block_height_mm) <= base
-    if r == 0:
+            specs.append((0.0, lo_j, hi_j))
+            groups.append([(len(specs) - 1, 0.0, lo_i, hi_i, 0.0, -nozzle.block_height_mm)])
+    ok = np.isfinite(z)
+    if not groups:
         return ok
-    d = 1 / math.sqrt(2)
-    tip = c * rt
-    for sx, (c0, c1) in ((1, (1, r)), (-1, (-r, -1))):
-        upper = np.full(z.shape, np.inf)
-        lower = np.full(z.shape, np.inf)
-        for a, b in ((1.0, 0.0), (0.0, 1.0), (d, d)):
-            _row_pass(base, c * a * sx, c0, c1, rows)
-            _col_pass_min(rows, c * b, 0, r, c * a * sx, tip, upper)  # dy >= 0
-            _col_pass_min(rows, -c * b, -r, -1, c * a * sx, tip, lower)  # dy <= -1
-        ok &= (upper <= base) & (lower <= base)
-    # the column dx = 0 above and below the node: r = |dy| exactly
-    above = np.full(z.shape, np.inf)
-    _col_pass_min(base, c, 1, r, 0.0, tip, above)
-    below = np.full(z.shape, np.inf)
-    _col_pass_min(base, -c, -r, -1, 0.0, tip, below)
-    return ok & (above <= base) & (below <= base)
+    rows = np.empty((len(specs),) + z.shape)
+    _row_passes(base, np.array(specs, dtype=np.float64), rows)
+    terms = np.array([t for grp in groups for t in grp], dtype=np.float64)
+    starts = np.cumsum([0] + [len(grp) for grp in groups]).astype(np.int64)
+    _column_groups(rows, base, terms, starts, ok)
+    return ok

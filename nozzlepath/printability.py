@@ -78,9 +78,11 @@ class PrintabilityReport:
         lines.append(f"Steepest slope of the surface: {self.max_slope_deg:.1f} deg.")
         if self.max_printable_half_angle_deg is not None:
             verb = "reaches" if self.printable else "would reach"
+            aspect = 1 / (2 * math.tan(math.radians(self.max_printable_half_angle_deg)))
             lines.append(
-                f"A cone half-angle of at most {self.max_printable_half_angle_deg:.1f} deg (now "
-                f"{self.half_angle_deg:g} deg; other parts unchanged) {verb} everything."
+                f"A cone half-angle of at most {self.max_printable_half_angle_deg:.1f} deg (an aspect ratio, "
+                f"height over base diameter, of at least {aspect:.2f}; now {self.half_angle_deg:g} deg; other "
+                f"parts unchanged) {verb} everything."
             )
         else:
             lines.append(f"No cone half-angle makes it printable: {self.no_cone_reason}.")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Sequence
 
 import gymnasium as gym
@@ -86,7 +87,9 @@ class StepLengthEnv(gym.Env):
     ``StepLength-v0``: ``Discrete(len(step_fractions))``; action k asks for the step
     lambda = ``step_fractions[k] * lambda_max_mm`` (mm), advancing lambda cos(alpha_f) along the feed.
     ``StepLengthContinuous-v0``: ``Box(-1, 1, (1,), float32)``; a maps linearly to the
-    fraction ``min_fraction + (a + 1) / 2 * (1 - min_fraction)`` of lambda_max.
+    fraction ``min_fraction + (a + 1) / 2 * (1 - min_fraction)`` of lambda_max (a clipped to
+    [-1, 1]). An action outside the space (a rung out of range, a non-integer, NaN) raises
+    ParameterError.
 
     ## Observation Space
 
@@ -314,11 +317,28 @@ class StepLengthEnv(gym.Env):
     # --- actions ----------------------------------------------------------------------------
 
     def fraction_of(self, action) -> float:
-        """The fraction of lambda_max that ``action`` asks for."""
+        """The fraction of lambda_max that ``action`` asks for; ParameterError for an action outside the space.
+
+        Continuous: one finite number, clipped to [-1, 1]. Discrete: an integer rung in [0, n - 1].
+        """
         if self.continuous:
-            a = min(1.0, max(-1.0, float(np.ravel(action)[0])))
+            try:
+                a = np.asarray(action, dtype=np.float64)
+            except (TypeError, ValueError):
+                a = np.array([np.nan])
+            if a.size != 1 or not np.isfinite(a).all():
+                raise ParameterError(f"action must be one finite number (clipped to [-1, 1]), got {action!r}")
+            a = min(1.0, max(-1.0, float(a.ravel()[0])))
             return self.min_fraction + 0.5 * (a + 1.0) * (1.0 - self.min_fraction)
-        return float(self.step_fractions[int(action)])
+        n = self.step_fractions.size
+        try:
+            k = operator.index(action)
+        except TypeError:
+            k = -1
+        if not 0 <= k < n:
+            raise ParameterError(f"action must be an integer in [0, {n - 1}] (a rung of step_fractions), "
+                                 f"got {action!r}")
+        return float(self.step_fractions[k])
 
     def action_for_fraction(self, fraction: float):
         """The action asking for ``fraction`` of lambda_max (continuous: clipped; discrete: the largest rung <= it)."""

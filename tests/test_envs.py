@@ -456,6 +456,26 @@ def test_step_outside_an_episode_is_refused():
     env.step(8)
 
 
+@pytest.mark.parametrize("action", [-1, 9, 2.7, np.array([3]), "4", None])
+def test_bad_discrete_action_is_refused(action):
+    """No silent wrap-around (-1 is not the longest rung), truncation (2.7) or IndexError."""
+    env = StepLengthEnv(surfaces=[plane()], n_passes=1)
+    env.reset(seed=0)
+    with pytest.raises(ParameterError, match=r"action must be an integer in \[0, 8\]"):
+        env.step(action)
+    assert env.step(np.int64(8))[4]["advance_mm"] == pytest.approx(2.0)  # the episode goes on
+
+
+@pytest.mark.parametrize("action", [np.array([np.nan], np.float32), np.array([0.1, 0.2], np.float32), "x"])
+def test_bad_continuous_action_is_refused(action):
+    """NaN is not silently the shortest step, nor a second component ignored."""
+    env = StepLengthEnv(surfaces=[plane()], n_passes=1, continuous=True)
+    env.reset(seed=0)
+    with pytest.raises(ParameterError, match="action must be one finite number"):
+        env.step(action)
+    assert env.step(np.array([1.0], np.float32))[4]["advance_mm"] == pytest.approx(2.0)
+
+
 def test_bad_surface_index_is_refused():
     env = StepLengthEnv(surfaces=[plane()])
     with pytest.raises(ParameterError, match="surface_index"):

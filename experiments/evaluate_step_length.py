@@ -3,7 +3,8 @@
     python experiments/evaluate_step_length.py --seeds 100000:100020 --shared dome saddle wave \
         --model ppo=experiments/results/step_length_runs/ppo/model.zip --out experiments/results
 
-Policies, each run for whole episodes (the full surface, no step limit):
+Policies, each run for whole episodes (the full surface, no step limit), all on the environment the
+agents trained with (their configs' ``env_kwargs``, which must agree; the defaults without agents):
 
 * ``fixed-F``: every step F * lambda_max (continuous env, exact);
 * ``rule``: the paper's rule lambda = min(lambda_max, 2 sqrt(2 tol R_f)) (continuous env, exact);
@@ -38,8 +39,9 @@ import yaml
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
-if ROOT not in sys.path:
-    sys.path.insert(0, ROOT)
+for _path in (ROOT, HERE):
+    if _path not in sys.path:
+        sys.path.insert(0, _path)
 
 import matplotlib  # noqa: E402
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
@@ -47,6 +49,7 @@ from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.ticker import NullFormatter, ScalarFormatter  # noqa: E402
 from stable_baselines3 import DQN, PPO  # noqa: E402
 from tqdm import tqdm  # noqa: E402
+from train_step_length import env_kwargs_from_config, resolved_env_kwargs  # noqa: E402
 
 from envs.step_length import StepLengthEnv  # noqa: E402
 from nozzlepath.fileio import save_figure_atomic, write_text_atomic  # noqa: E402
@@ -69,14 +72,41 @@ def parse_seeds(text: str) -> list[int]:
 
 
 def load_agent(spec: str):
-    """NAME=PATH -> (name, model, continuous) with the algorithm and env id from PATH's config.yaml."""
+    """NAME=PATH -> (name, model, continuous, config) with the algorithm and env id from PATH's config.yaml."""
     name, _, path = spec.partition("=")
     if not path:
         raise SystemExit(f"--model must be NAME=PATH, got {spec!r}")
     with open(os.path.join(os.path.dirname(path), "config.yaml"), encoding="utf-8") as fh:
         cfg = yaml.safe_load(fh)
     model = ALGOS[cfg["algo"]].load(path, device="cpu")
-    return name, model, cfg["env_id"].endswith("Continuous-v0")
+    return name, model, cfg["env_id"].endswith("Continuous-v0"), cfg
+
+
+def training_env_kwargs(configs) -> dict:
+    """The environment arguments (``env_kwargs`` of each (name, config) in ``configs``) the agents trained with.
+
+    Every policy, baselines included, runs on that one environment, so the agents must share them;
+    and the environment each config resolved (``env_resolved``) must be what they resolve to now
+    (a default changed since training would change the observations or the actions under the
+    agent). SystemExit naming the agent and the arguments otherwise; {} without agents.
+    """
+    configs = list(configs)
+    if not configs:
+        return {}
+    first_name, first_cfg = configs[0]
+    kwargs = first_cfg.get("env_kwargs") or {}
+    for name, cfg in configs[1:]:
+        if (cfg.get("env_kwargs") or {}) != kwargs:
+            raise SystemExit(f"--model {name} trained with env_kwargs {cfg.get('env_kwargs')}, --model {first_name} "
+                             f"with {kwargs}: evaluate agents of different environments separately")
+    for name, cfg in configs:
+        now = resolved_env_kwargs(cfg["env_id"], env_kwargs_from_config(kwargs))
+        then = cfg.get("env_resolved") or {}
+        changed = sorted(k for k in then.keys() & now.keys() if then[k] != now[k])
+        if changed:
+            raise SystemExit(f"--model {name}: the environment it trained on differs from today's in {changed} "
+                             f"(then {[then[k] for k in changed]}, now {[now[k] for k in changed]})")
+    return kwargs
 
 
 def run_episode(env: StepLengthEnv, policy, reset_kwargs: dict) -> dict:
@@ -116,7 +146,7 @@ def policies(fractions, agents) -> list[tuple[str, bool, object]]:
     out.append(("rule", True, lambda env, obs: env.rule_action()))
     out.append(("greedy", True, lambda env, obs: env.greedy_action()))
     out.append(("greedy-ladder", False, lambda env, obs: env.greedy_action()))
-    for name, model, continuous in agents:
+    for name, model, continuous, _ in agents:
         out.append((name, continuous, lambda env, obs, m=model: m.predict(obs, deterministic=True)[0]))
     return out
 
@@ -173,8 +203,10 @@ def main(argv=None) -> int:
     cases = [("generated", f"seed{s}", None, {"seed": s}) for s in parse_seeds(args.seeds)]
     shared = [load_zmap(os.path.join(SHARED_DIR, f"{n}.npy")) for n in args.shared]
     cases += [("shared", n, k, {"seed": 0, "options": {"surface_index": k}}) for k, n in enumerate(args.shared)]
-    env_for = {c: StepLengthEnv(continuous=c) for c in (False, True)}
-    shared_env_for = {c: StepLengthEnv(continuous=c, surfaces=shared) for c in (False, True)} if shared else {}
+    env_kwargs = env_kwargs_from_config(training_env_kwargs((a[0], a[3]) for a in agents))
+    env_for = {c: StepLengthEnv(continuous=c, **env_kwargs) for c in (False, True)}
+    shared_env_for = ({c: StepLengthEnv(continuous=c, surfaces=shared, **env_kwargs) for c in (False, True)}
+                      if shared else {})
     rows = []
     bar = tqdm(total=len(cases) * len(pols), disable=args.quiet or not sys.stderr.isatty(), file=sys.stderr)
     for set_name, surface, index, reset_kwargs in cases:

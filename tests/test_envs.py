@@ -519,3 +519,32 @@ def test_training_smoke(tmp_path, algo):
     obs, _ = env.reset(seed=0)
     action, _ = model.predict(obs, deterministic=True)
     assert env.action_space.contains(int(action))
+
+
+def test_evaluation_runs_the_agents_training_environment():
+    """evaluate_step_length builds its environments from the agents' env_kwargs, and refuses mixed or stale ones."""
+    pytest.importorskip("stable_baselines3")
+    yaml = pytest.importorskip("yaml")
+    train, evaluate = _load_script("train_step_length"), _load_script("evaluate_step_length")
+    env_id = envs.ENV_IDS[0]
+
+    def config(kwargs):
+        resolved = train.resolved_env_kwargs(env_id, train.env_kwargs_from_config(kwargs))
+        return {"env_id": env_id, "env_kwargs": kwargs, "env_resolved": resolved}
+
+    assert evaluate.training_env_kwargs([]) == {}
+    tol = {"tol_mm": 0.02}
+    assert evaluate.training_env_kwargs([("a", config(tol)), ("b", config(tol))]) == tol
+    with pytest.raises(SystemExit, match="--model b trained with env_kwargs {}"):
+        evaluate.training_env_kwargs([("a", config(tol)), ("b", config({}))])
+    stale = config({})
+    stale["env_resolved"] = {**stale["env_resolved"], "lambda_max_mm": 3.0}
+    with pytest.raises(SystemExit, match="--model old: .*lambda_max_mm"):
+        evaluate.training_env_kwargs([("old", stale)])
+    # The committed agents trained on today's environment (arguments added since are not in their configs).
+    runs = os.path.join(REPO, "experiments", "results", "step_length_runs")
+    configs = []
+    for run in sorted(os.listdir(runs)):
+        with open(os.path.join(runs, run, "config.yaml"), encoding="utf-8") as fh:
+            configs.append((run, yaml.safe_load(fh)))
+    assert len(configs) >= 4 and evaluate.training_env_kwargs(configs) == {}

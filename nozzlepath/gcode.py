@@ -10,6 +10,8 @@ per line; relative E is the difference of the rounded absolute values, so the tw
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .errors import GCodeError
@@ -21,14 +23,18 @@ E_DECIMALS = 5
 
 
 def _num(value: float, decimals: int) -> str:
-    """Fixed-decimal text of a finite number, never '-0.000'."""
+    """Fixed-decimal text of a finite number, never '-0.000'; GCodeError for inf or NaN."""
+    if not math.isfinite(value):
+        raise GCodeError(f"a G-code number would be {value}: an offset, clearance or height is out of the "
+                         "range of floating point; refusing to write G-code with a non-finite value")
     return f"{round(value, decimals) + 0.0:.{decimals}f}"
 
 
 def _z_up(z: np.ndarray) -> np.ndarray:
     """Z rounded up to the 0.001 mm grid (a 1e-9 mm slack keeps values already on it)."""
     scale = 10**XYZ_DECIMALS
-    return np.ceil(z * scale - 1e-6) / scale
+    with np.errstate(over="ignore", invalid="ignore"):  # huge Z become inf, refused by _num
+        return np.ceil(z * scale - 1e-6) / scale
 
 
 class _Writer:

@@ -214,3 +214,14 @@ def test_shared_peaks_g_code_against_brute_force_on_a_subsample(tmp_path, shared
         exact = brute_cspace_points(win, h, nozzle, np.array([qi - i0]), np.array([qj - j0]))[0]
         allowed = tol + res_xy if m["kind"] == "G1" and m["de"] > 0 else res_xy
         assert q[2] >= exact - allowed, (m, q, exact)
+
+
+@pytest.mark.parametrize("machine, params", [
+    (MachineParams(z_offset_mm=1e308), PlanParams()),       # Z + offset overflows when rounded up
+    (MachineParams(), PlanParams(clearance_mm=1e308)),       # travel height rounds up to inf
+])
+def test_numbers_that_overflow_are_refused_not_written_as_inf(machine, params):
+    z, h = cap()
+    tp = plan(ZMap(z, h), Nozzle(), params)
+    with pytest.raises(GCodeError, match="non-finite"):
+        gcode_text(tp, machine)

@@ -124,6 +124,20 @@ def test_bad_options_exit_2_with_a_message_and_no_file(tmp_path, small, capsys, 
     assert sorted(os.listdir(tmp_path)) == ["dome.npy"]
 
 
+@pytest.mark.parametrize("extra, words", [
+    (["--feed", "1e-320"], ["est_print_time_s", "--feed"]),  # the report would hold inf
+    (["--clearance", "1e308"], ["non-finite"]),  # the travel height would be written as inf
+    (["--z-offset", "1e308"], ["non-finite"]),
+])
+def test_values_that_overflow_exit_2_and_leave_no_file(tmp_path, small, capsys, extra, words):
+    code = main(["plan", small, "--spacing", "0.4", "-o", str(tmp_path / "x.gcode"), "--json",
+                 str(tmp_path / "r.json"), "--quiet", *extra])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert all(w in err for w in words), err
+    assert sorted(os.listdir(tmp_path)) == ["dome.npy"]
+
+
 def test_bad_output_path_and_missing_surface(tmp_path, small, capsys):
     assert main(["plan", small, "-o", str(tmp_path / "x.txt"), "--quiet"]) == 2
     assert "-o/--output" in capsys.readouterr().err

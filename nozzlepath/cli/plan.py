@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 
 from ..errors import ParameterError
@@ -146,6 +147,10 @@ def run(args) -> int:
     toolpath = plan(zmap, nozzle, plan_params, extrusion=extrusion, progress=not args.quiet)
     text = gcode_text(toolpath, machine)
     report = toolpath.report(machine)
+    overflow = {k: v for k, v in report.items() if isinstance(v, float) and not math.isfinite(v)}
+    if overflow:
+        raise ParameterError(f"the plan report would hold non-finite numbers {overflow}: a feed or length is out of "
+                             "the range of floating point (--feed, --travel-feed, --retract, --clearance)")
     fig = None
     if args.plot:
         from ..plot_plan import plot_plan

@@ -148,7 +148,8 @@ def beads_from_moves(moves: Moves, params: SimulationParams) -> Beads:
         overfull = np.zeros(idx.shape, bool)
         height_source = "option"
     else:
-        filament_area = math.pi / 4.0 * params.filament_diameter_mm**2
+        d_f = params.filament_diameter_mm
+        filament_area = math.pi / 4.0 * d_f * d_f  # a product overflows to inf (overfull), ** raises
         area = moves.deposit_mm[idx] * filament_area / moves.length_3d_mm[idx]
         a_max = max_bead_area_mm2(width) if width.size else width
         overfull = area > a_max
@@ -295,7 +296,7 @@ def error_metrics(error_mm: np.ndarray, region: np.ndarray, spacing_mm: float, s
     p95, p99 = np.percentile(a, [95, 99])
     pv = local_peak_to_valley(error_mm, covered, scallop_window)[covered]
     values = (np.sqrt(np.mean(e * e)), a.mean(), e.mean(), p95, p99, a.max(), e.min(), e.max(),
-              a.sum() * spacing_mm**2, np.median(pv))
+              float(a.sum()) * spacing_mm * spacing_mm, np.median(pv))
     out.update({k: float(v) for k, v in zip(keys, values, strict=True)})
     return out
 

@@ -267,6 +267,10 @@ def test_overfull_beads_are_capped_and_counted():
     r = simulate(parse_gcode(text), zm, SimulationParams(bead_width_mm=0.45))
     assert r.report["bead"]["overfull_moves"] == 1
     assert r.report["bead"]["height_mm"] == pytest.approx(0.45)
+    # A filament so thick that its area overflows: every bead overfull, no OverflowError.
+    text = gcode([((1.0, 2.0, 0.5), (3.0, 2.0, 0.5))], 0.01)
+    r = simulate(parse_gcode(text), zm, SimulationParams(bead_width_mm=0.45, filament_diameter_mm=1e300))
+    assert r.report["bead"]["overfull_moves"] == 1 and r.report["bead"]["height_mm"] == pytest.approx(0.45)
 
 
 def test_owner_and_top_surface_moves():
@@ -424,6 +428,7 @@ def test_cli_writes_report_heightmap_and_plot(tmp_path, capsys):
         (["--plot", "nowhere/p.png"], None, "folder .* does not exist"),
         ([], "G90\nG20\nG1 X1 E1", "line 2: G20 \\(inch units\\)"),
         ([], "G1 X1 E1\nG1 X2 Y", "line 2: Y has no number"),
+        (["--spacing", "1e300"], "G1 Z1\nG1 X1 E1", "non-finite numbers \\(part.volumetric_error_mm3 = inf"),
     ],
 )
 def test_cli_bad_input_exit_2_and_no_output(tmp_path, capsys, extra, gcode_text, match):

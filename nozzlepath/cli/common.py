@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
 from ..errors import InputError, NozzlePathError, ParameterError, UnprintableError
@@ -72,3 +73,24 @@ def parse_xy(text, flag: str) -> tuple[float, float]:
         return float(parts[0]), float(parts[1])
     except ValueError:
         raise ParameterError(f"{flag} must be two numbers X,Y in mm, got {text!r}") from None
+
+
+def _non_finite(value, key=""):
+    """(key path, value) of every float in a nested report (dicts, lists) that is inf or NaN."""
+    if isinstance(value, dict):
+        return [bad for k, v in value.items() for bad in _non_finite(v, f"{key}.{k}" if key else str(k))]
+    if isinstance(value, (list, tuple)):
+        return [bad for k, v in enumerate(value) for bad in _non_finite(v, f"{key}[{k}]")]
+    return [(key, value)] if isinstance(value, float) and not math.isfinite(value) else []
+
+
+def require_finite_report(report: dict, hint: str) -> None:
+    """ParameterError naming the report's non-finite numbers (their JSON cannot be written); call before any output.
+
+    ``hint`` names the options whose out-of-range values lead there.
+    """
+    bad = _non_finite(report)
+    if bad:
+        listed = ", ".join(f"{k} = {v}" for k, v in bad)
+        raise ParameterError(f"the report would hold non-finite numbers ({listed}): a value is out of the range "
+                             f"of floating point ({hint})")

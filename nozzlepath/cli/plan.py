@@ -2,13 +2,20 @@
 
 from __future__ import annotations
 
-import math
 import os
 
 from ..errors import ParameterError
 from ..fileio import write_json_atomic
 from ..toolpath import EXTRUSION_MODELS, PATTERNS, ExtrusionParams, MachineParams, PlanParams
-from .common import EXIT_OK, add_nozzle_args, add_surface_args, nozzle_from_args, parse_xy, surface_from_args
+from .common import (
+    EXIT_OK,
+    add_nozzle_args,
+    add_surface_args,
+    nozzle_from_args,
+    parse_xy,
+    require_finite_report,
+    surface_from_args,
+)
 from .paths import require_suffix
 
 _P, _M = PlanParams(), MachineParams()
@@ -147,10 +154,7 @@ def run(args) -> int:
     toolpath = plan(zmap, nozzle, plan_params, extrusion=extrusion, progress=not args.quiet)
     text = gcode_text(toolpath, machine)
     report = toolpath.report(machine)
-    overflow = {k: v for k, v in report.items() if isinstance(v, float) and not math.isfinite(v)}
-    if overflow:
-        raise ParameterError(f"the plan report would hold non-finite numbers {overflow}: a feed or length is out of "
-                             "the range of floating point (--feed, --travel-feed, --retract, --clearance)")
+    require_finite_report(report, "--feed, --travel-feed, --retract, --clearance")
     fig = None
     if args.plot:
         from ..plot_plan import plot_plan

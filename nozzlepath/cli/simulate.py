@@ -9,7 +9,7 @@ from ..fileio import write_json_atomic, write_npy_atomic
 from ..gcode_read import read_gcode
 from ..simulate import DEFAULT_BEAD_WIDTH_MM, INTERIOR_MARGIN_MM, SimulationParams, simulate
 from ..zmap import load_zmap
-from .common import EXIT_OK, parse_xy
+from .common import EXIT_OK, parse_xy, require_finite_report
 from .paths import require_suffix
 
 
@@ -78,6 +78,7 @@ def run(args) -> int:
     moves = read_gcode(args.gcode, progress=progress)
     result = simulate(moves, zmap, params, progress=progress)
     report = dict(result.report, gcode=os.fspath(args.gcode), surface=os.fspath(args.surface))
+    require_finite_report(report, "--spacing, --z-offset, --offset")
     if report["part"]["rms_mm"] is None:
         print("nozzlepath: warning: no bead covers the design's grid; check --offset (the G-code X,Y of grid "
               "node (0,0)) and --spacing", file=sys.stderr)

@@ -7,13 +7,11 @@ import numpy as np
 from .fileio import save_figure_atomic
 
 
-def _pyplot():
-    import matplotlib
+def _figure(**kwargs):
+    """A matplotlib Figure outside pyplot: no global state, the caller's backend left alone."""
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    return Figure(layout="constrained", **kwargs)
 
 
 def _error_limit(errors) -> float:
@@ -31,8 +29,8 @@ def _axes_labels(ax):
     ax.set_ylabel("y (mm)")
 
 
-def plot_simulation(zmap, result, path, *, title: str | None = None) -> None:
-    """Write a PNG: S, H and H - S side by side (error colours symmetric, clipped at the 99th percentile).
+def simulation_figure(zmap, result, *, title: str | None = None):
+    """A matplotlib Figure: S, H and H - S side by side (error colours symmetric, clipped at the 99th percentile).
 
     Parameters
     ----------
@@ -40,15 +38,13 @@ def plot_simulation(zmap, result, path, *, title: str | None = None) -> None:
         The design surface S.
     result : SimulationResult
         From :func:`nozzlepath.simulate.simulate` on the same grid.
-    path : str or path
-        PNG to write (atomically).
     title : str, optional
         Figure title.
     """
-    plt = _pyplot()
     x0, x1, y0, y1 = zmap.extent_mm
     ext = (x0, x1, y0, y1)
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.6), constrained_layout=True)
+    fig = _figure(figsize=(15, 4.6))
+    axes = fig.subplots(1, 3)
     vmin, vmax = float(np.nanmin(zmap.z)), float(np.nanmax(zmap.z))
     for ax, data, name in ((axes[0], zmap.z, "design S (mm)"), (axes[1], result.height_mm, "simulated top H (mm)")):
         im = ax.imshow(data, origin="lower", extent=ext, vmin=vmin, vmax=vmax, cmap="viridis")
@@ -64,8 +60,7 @@ def plot_simulation(zmap, result, path, *, title: str | None = None) -> None:
         _axes_labels(ax)
     if title:
         fig.suptitle(title)
-    save_figure_atomic(fig, path)
-    plt.close(fig)
+    return fig
 
 
 def plot_error_maps(zmap, errors: dict, path, *, title: str | None = None, ncols: int = 4) -> None:
@@ -84,14 +79,13 @@ def plot_error_maps(zmap, errors: dict, path, *, title: str | None = None, ncols
     ncols : int
         Panels per row (>= 1).
     """
-    plt = _pyplot()
     x0, x1, y0, y1 = zmap.extent_mm
     ext = (x0, x1, y0, y1)
     n = len(errors)
     cols = max(1, min(int(ncols), n))
     rows = -(-n // cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols + 1.2, 3.5 * rows + 0.5), constrained_layout=True,
-                             squeeze=False)
+    fig = _figure(figsize=(3.6 * cols + 1.2, 3.5 * rows + 0.5))
+    axes = fig.subplots(rows, cols, squeeze=False)
     lim = _error_limit(errors.values())
     im = None
     flat = axes.ravel()
@@ -105,4 +99,3 @@ def plot_error_maps(zmap, errors: dict, path, *, title: str | None = None, ncols
     if title:
         fig.suptitle(title)
     save_figure_atomic(fig, path)
-    plt.close(fig)

@@ -527,3 +527,22 @@ def test_plan_offsets_and_simulate_offsets_cancel(tmp_path):
         heights.append(np.load(h))
     assert np.isfinite(heights[0]).mean() > 0.9
     np.testing.assert_allclose(heights[1], heights[0], atol=1e-4, equal_nan=True)  # the G-code's rounding
+
+
+def test_figures_leave_the_matplotlib_backend_alone(tmp_path):
+    """Library figures use matplotlib.figure.Figure: no pyplot state, no backend switched under the caller."""
+    import matplotlib
+
+    from nozzlepath.plot_simulate import plot_error_maps, simulation_figure
+
+    zm = flat_zmap(21, 0.1)
+    result = simulate(parse_gcode(gcode([((0.2, 1.0, 0.3), (1.8, 1.0, 0.3))], 0.05)), zm)
+    before = matplotlib.get_backend()
+    matplotlib.use("pdf")
+    try:
+        fig = simulation_figure(zm, result, title="t")
+        assert len(fig.axes) == 6  # S, H, H - S and their colour bars
+        plot_error_maps(zm, {"a": result.error_mm}, tmp_path / "e.png")
+        assert matplotlib.get_backend() == "pdf"
+    finally:
+        matplotlib.use(before)

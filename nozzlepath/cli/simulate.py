@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 import sys
 
-from ..fileio import write_json_atomic, write_npy_atomic
+from ..fileio import save_figure_atomic, write_json_atomic, write_npy_atomic
 from ..gcode_read import read_gcode
 from ..simulate import DEFAULT_BEAD_WIDTH_MM, INTERIOR_MARGIN_MM, SimulationParams, simulate
 from ..zmap import load_zmap
@@ -82,13 +82,16 @@ def run(args) -> int:
     if report["part"]["rms_mm"] is None:
         print("nozzlepath: warning: no bead covers the design's grid; check --offset (the G-code X,Y of grid "
               "node (0,0)) and --spacing", file=sys.stderr)
+    fig = None
+    if args.plot:  # drawn before any file is written
+        from ..plot_simulate import simulation_figure
+
+        fig = simulation_figure(zmap, result, title=os.path.basename(args.gcode))
     if args.json:
         write_json_atomic(args.json, report)
     if args.heightmap:
         write_npy_atomic(args.heightmap, result.height_mm)
-    if args.plot:
-        from ..plot_simulate import plot_simulation
-
-        plot_simulation(zmap, result, args.plot, title=os.path.basename(args.gcode))
+    if fig is not None:
+        save_figure_atomic(fig, args.plot)
     print(_summary(report))
     return EXIT_OK

@@ -10,16 +10,14 @@ from .printability import gap_field
 
 def plot_gap(nls, report, path) -> None:
     """Write a PNG: S, z_NL and G = z_NL - S side by side, unreachable cells outlined."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend stays as it is
 
     zm = nls.zmap
     x0, x1, y0, y1 = zm.extent_mm
     ext = (x0, x1, y0, y1)
     g = gap_field(nls)
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.6), constrained_layout=True)
+    fig = Figure(figsize=(15, 4.6), layout="constrained")
+    axes = fig.subplots(1, 3)
     vmin, vmax = np.nanmin(zm.z), np.nanmax(nls.z_nl)
     for ax, data, title in ((axes[0], zm.z, "design surface S (mm)"), (axes[1], nls.z_nl, "NL-surface z_NL (mm)")):
         im = ax.imshow(data, origin="lower", extent=ext, vmin=vmin, vmax=vmax, cmap="viridis")
@@ -40,4 +38,3 @@ def plot_gap(nls, report, path) -> None:
         ax.set_xlabel("x (mm)")
         ax.set_ylabel("y (mm)")
     save_figure_atomic(fig, path)
-    plt.close(fig)

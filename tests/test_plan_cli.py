@@ -98,7 +98,8 @@ BAD = [
     (["--flow", "0"], "flow"), (["--bead-height", "0.2"], "bead"),
     (["--extrusion", "bead", "--bead-height", "-1"], "bead_height"), (["--extrusion", "glue"], "extrusion"),
     (["--feed", "0"], "feed"), (["--travel-feed", "-5"], "travel_feed"), (["--offset", "1"], "offset"),
-    (["--offset", "a,b"], "offset"), (["--z-offset", "nan"], "z_offset"), (["--header", "/no/such/file"], "header"),
+    (["--offset", "a,b"], "offset"), (["--offset", "nan,0"], "finite"), (["--z-offset", "nan"], "z_offset"),
+    (["--header", "/no/such/file"], "header"),
     (["--footer", "/no/such/file"], "footer"), (["--json", "r.txt"], "json"), (["--plot", "p.jpg"], "plot"),
     (["--half-angle", "95"], "half_angle"), (["--spacing", "-0.1"], "spacing"),
 ]

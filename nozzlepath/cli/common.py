@@ -6,7 +6,7 @@ import argparse
 import math
 import sys
 
-from ..errors import InputError, NozzlePathError, ParameterError, UnprintableError
+from ..errors import NozzlePathError, ParameterError, UnprintableError
 from ..nozzle import Nozzle, load_nozzle, nozzle_from_mapping
 from ..zmap import load_zmap
 
@@ -56,10 +56,7 @@ def run_guarded(func, args) -> int:
     except UnprintableError as exc:
         print(f"nozzlepath: unprintable: {exc}", file=sys.stderr)
         return EXIT_UNPRINTABLE
-    except InputError as exc:
-        print(f"nozzlepath: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except NozzlePathError as exc:
+    except NozzlePathError as exc:  # InputError and every other deliberate refusal
         print(f"nozzlepath: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
 

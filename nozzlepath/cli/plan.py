@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import os
-
 from ..errors import ParameterError
 from ..fileio import write_json_atomic
 from ..toolpath import EXTRUSION_MODELS, PATTERNS, ExtrusionParams, MachineParams, PlanParams
@@ -19,7 +17,6 @@ from .common import (
 from .paths import require_suffix
 
 _P, _M = PlanParams(), MachineParams()
-_pair = parse_xy  # the X,Y flag parser under the name ``cli.simulate`` imports it by
 
 
 def add_parser(sub):
@@ -106,7 +103,8 @@ def _read_text(path, flag):
 _FLAGS = {"width_mm": "--width", "lambda_max_mm": "--lambda-max", "tol_mm": "--tol", "reach_tol_mm": "--reach-tol",
           "angle_deg": "--angle", "pick_schedule": "--pick-schedule", "clearance_mm": "--clearance",
           "flow": "--flow", "bead_height": "--bead-height", "feed_mm_min": "--feed",
-          "travel_feed_mm_min": "--travel-feed", "retract_mm": "--retract", "z_offset_mm": "--z-offset"}
+          "travel_feed_mm_min": "--travel-feed", "retract_mm": "--retract", "z_offset_mm": "--z-offset",
+          "offset_mm": "--offset"}
 
 
 def params_from_args(args):
@@ -146,9 +144,6 @@ def run(args) -> int:
     require_suffix(args.output, ".gcode", "-o/--output")
     require_suffix(args.json, ".json", "--json")
     require_suffix(args.plot, ".png", "--plot")
-    outputs = [os.path.abspath(p) for p in (args.output, args.json, args.plot) if p]
-    if len(set(outputs)) != len(outputs):
-        raise ParameterError(f"output files must differ, got {outputs}")
     zmap = surface_from_args(args)
     nozzle = nozzle_from_args(args)
     toolpath = plan(zmap, nozzle, plan_params, extrusion=extrusion, progress=not args.quiet)

@@ -115,7 +115,10 @@ def certify(z: np.ndarray, nozzle: Nozzle, h: float) -> np.ndarray:
     base = np.where(np.isfinite(z), z, -np.inf)
     c = nozzle.cone_slope * h
     tip = c * nozzle.tip_radius_mm / h
-    r = int(math.floor(math.sqrt((nozzle.reach_radius_mm / h) ** 2 + FOOTPRINT_EPS)))
+    ny, nx = z.shape
+    reach = nozzle.reach_radius_mm / h
+    # offsets beyond the map's own size reach no sample: the windows never need to be wider
+    r = min(int(math.floor(math.sqrt(reach * reach + FOOTPRINT_EPS))), ny + nx)
     specs, groups = [], []  # row-pass specs (cj, c0, c1); groups of column terms (k, ci, r0, r1, cj, extra)
     if r > 0:
         d = 1 / math.sqrt(2)
@@ -137,8 +140,8 @@ def certify(z: np.ndarray, nozzle: Nozzle, h: float) -> np.ndarray:
             groups.append([(len(specs) - 1, 0.0, -r, r, 0.0, -nozzle.cone_height_mm)])
     if nozzle.has_block:
         x0, x1, y0, y1 = (v / h for v in nozzle.block_bounds_mm())
-        lo_j, hi_j = math.ceil(x0 - FOOTPRINT_EPS), math.floor(x1 + FOOTPRINT_EPS)
-        lo_i, hi_i = math.ceil(y0 - FOOTPRINT_EPS), math.floor(y1 + FOOTPRINT_EPS)
+        lo_j, hi_j = max(math.ceil(x0 - FOOTPRINT_EPS), -nx), min(math.floor(x1 + FOOTPRINT_EPS), nx)
+        lo_i, hi_i = max(math.ceil(y0 - FOOTPRINT_EPS), -ny), min(math.floor(y1 + FOOTPRINT_EPS), ny)
         if lo_j <= hi_j and lo_i <= hi_i:
             specs.append((0.0, lo_j, hi_j))
             groups.append([(len(specs) - 1, 0.0, lo_i, hi_i, 0.0, -nozzle.block_height_mm)])

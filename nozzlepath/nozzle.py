@@ -28,7 +28,15 @@ from .errors import NozzleError
 FOOTPRINT_EPS = 1e-9
 
 
+# No part of a printer's nozzle is a metre long; the bound keeps every computation in range.
+MAX_LENGTH_MM = 1000.0
+
+
 def _finite(name, value, **bounds):
+    """A nozzle field as a float; lengths (and offsets) within +/- MAX_LENGTH_MM."""
+    bounds.setdefault("high", MAX_LENGTH_MM)
+    if bounds.get("low") is None:
+        bounds["low"] = -MAX_LENGTH_MM
     return number(name, value, error=NozzleError, **bounds)
 
 

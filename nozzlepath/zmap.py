@@ -16,6 +16,8 @@ from .checks import number
 from .errors import SurfaceError
 
 DEFAULT_SPACING_MM = 0.1
+# A nanometre to a metre: outside that a Z-map is a mistake, and areas would overflow or vanish.
+MIN_SPACING_MM, MAX_SPACING_MM = 1e-6, 1000.0
 
 
 @dataclass(frozen=True)
@@ -81,8 +83,8 @@ class ZMap:
 
 
 def validate_spacing(spacing_mm) -> float:
-    """Grid spacing as a float, or SurfaceError if it is not a finite number > 0."""
-    return number("grid spacing (mm)", spacing_mm, low=0, low_open=True, error=SurfaceError)
+    """Grid spacing as a float, or SurfaceError if it is not within [MIN_SPACING_MM, MAX_SPACING_MM]."""
+    return number("grid spacing (mm)", spacing_mm, low=MIN_SPACING_MM, high=MAX_SPACING_MM, error=SurfaceError)
 
 
 def _validate_origin(origin) -> tuple[float, float]:

@@ -428,7 +428,7 @@ def test_cli_writes_report_heightmap_and_plot(tmp_path, capsys):
         (["--plot", "nowhere/p.png"], None, "folder .* does not exist"),
         ([], "G90\nG20\nG1 X1 E1", "line 2: G20 \\(inch units\\)"),
         ([], "G1 X1 E1\nG1 X2 Y", "line 2: Y has no number"),
-        (["--spacing", "1e300"], "G1 Z1\nG1 X1 E1", "non-finite numbers \\(part.volumetric_error_mm3 = inf"),
+        (["--spacing", "1e300"], "G1 Z1\nG1 X1 E1", "grid spacing \\(mm\\) must be in"),
     ],
 )
 def test_cli_bad_input_exit_2_and_no_output(tmp_path, capsys, extra, gcode_text, match):

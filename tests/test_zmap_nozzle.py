@@ -125,3 +125,15 @@ def test_nozzle_files(tmp_path):
         load_nozzle(tmp_path / "broken.toml")
     with pytest.raises(NozzleError, match="cannot read"):
         load_nozzle(tmp_path / "none.toml")
+
+
+@pytest.mark.parametrize("h", [1e-300, 1e-7, 1001.0, 1e300])
+def test_spacing_outside_physical_range(h):
+    with pytest.raises(SurfaceError, match=r"grid spacing \(mm\) must be in \[1e-06, 1000\]"):
+        ZMap(np.zeros((3, 3)), h)
+
+
+@pytest.mark.parametrize("field", ["tip_diameter_mm", "cone_height_mm", "body_diameter_mm", "aperture_mm"])
+def test_absurd_nozzle_lengths_are_refused(field):
+    with pytest.raises(NozzleError, match="1000"):
+        Nozzle(**{field: 1e300})

@@ -93,7 +93,8 @@ class ModelData:
     has_part : (B,) bool
         Bands without material count no passes.
     coverage_mm, scallop_spacing_mm : (B,) float, mm
-        Upper bounds on the spacing from the cos rule and the scallop tolerance.
+        Upper bounds on the spacing from the cos rule and the scallop tolerance (0: no spacing down
+        to the minimum meets it, ``optim.scallop.max_spacing_for_scallop``).
     min_spacing_mm, lambda_cap_mm, min_step_mm, tol_mm, max_ratio, pass_weight : float
         ``min_step_mm`` = feed / segments-per-second (mm).
     """
@@ -141,10 +142,10 @@ def check_feasible(data: ModelData) -> None:
     band = [b for b in range(data.band_width_mm.shape[0]) if data.has_part[b]]
     for b in band:
         if data.scallop_spacing_mm[b] < lo:
+            need = f"<= {data.scallop_spacing_mm[b]:.4f} mm" if data.scallop_spacing_mm[b] > 0 else f"under {lo:.4f} mm"
             raise InfeasibleError(
-                f"scallop: band {b} needs a pick spacing <= {data.scallop_spacing_mm[b]:.4f} mm to keep the scallop "
-                f"within the tolerance, below the minimum spacing {lo:.4f} mm (--min-spacing); "
-                f"raise --scallop or lower --min-spacing",
+                f"scallop: band {b} needs a pick spacing {need} to keep the scallop within the tolerance, below "
+                f"the minimum spacing {lo:.4f} mm (--min-spacing); raise --scallop or lower --min-spacing",
                 "scallop",
             )
         if data.coverage_mm[b] < lo:
@@ -237,8 +238,8 @@ class TuneModel:
         p["arc_weight"].value = np.maximum(w[:, None] * data.arc_mm * part[:, None], TINY)
         p["run_weight"].value = np.maximum(w * data.runs * part, TINY)
         p["pass_weight"].value = np.maximum(w * data.pass_weight * part, TINY)
-        p["coverage"].value = np.asarray(data.coverage_mm, float)
-        p["scallop"].value = np.asarray(data.scallop_spacing_mm, float)
+        p["coverage"].value = np.maximum(data.coverage_mm, TINY)
+        p["scallop"].value = np.maximum(data.scallop_spacing_mm, TINY)
         p["min_spacing"].value = float(data.min_spacing_mm)
         p["max_ratio"].value = float(data.max_ratio)
         p["chord"].value = np.maximum(data.kappa_feed, TINY) / (8.0 * data.tol_mm)

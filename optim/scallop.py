@@ -80,13 +80,15 @@ def cusp_mm(spacing_mm, width_mm, height_mm, tan_pick, kappa_pick_per_mm):
     return np.where(s > w * (1 + 1e-12), np.inf, out)
 
 
-def max_spacing_for_scallop(scallop_tol_mm, width_mm, height_mm, tan_pick, kappa_pick_per_mm):
+def max_spacing_for_scallop(scallop_tol_mm, width_mm, height_mm, tan_pick, kappa_pick_per_mm, *, floor_mm=0.0):
     """Largest pick spacing (mm, at most the bead width) whose cusp stays within ``scallop_tol_mm``.
 
     Vectorised over bands: ``tan_pick`` and ``kappa_pick_per_mm`` are (n,) arrays; returns (n,) mm.
     A scan in ``SCAN_STEPS`` steps finds the first spacing over the tolerance, a bisection the
-    crossing below it. The result may lie below any minimum spacing the caller imposes; that
-    conflict is the caller's to report.
+    crossing below it, down to ``floor_mm`` (the caller's minimum spacing, >= 0): where even the
+    floor's cusp is over the tolerance the result is 0, a conflict the caller reports. (The cusp
+    lays out w / s beads, so resolving a crossing far below any usable spacing costs time and
+    memory without limit.)
 
     Examples
     --------
@@ -108,9 +110,14 @@ def max_spacing_for_scallop(scallop_tol_mm, width_mm, height_mm, tan_pick, kappa
     if unresolved.any():
         a, b = lo[unresolved], hi[unresolved]
         tp, kp = tan_p[unresolved], kap[unresolved]
+        raised = a < floor_mm
+        a = np.minimum(np.maximum(a, floor_mm), b)
+        fail = np.zeros(a.shape, dtype=bool)
+        if raised.any():
+            fail[raised] = cusp_mm(a[raised], w, height_mm, tp[raised], kp[raised]) > scallop_tol_mm
         for _ in range(BISECTION_STEPS):
             mid = 0.5 * (a + b)
             ok = cusp_mm(mid, w, height_mm, tp, kp) <= scallop_tol_mm
             a, b = np.where(ok, mid, a), np.where(ok, b, mid)
-        lo[unresolved] = a
+        lo[unresolved] = np.where(fail, 0.0, a)
     return lo

@@ -127,6 +127,24 @@ def test_infeasible_scallop_below_min_spacing(tilted):
     assert "--min-spacing" in str(exc.value)
 
 
+def test_tiny_scallop_refused_without_resolving_spacings_below_the_minimum(tilted, monkeypatch):
+    # Thin beads: the crossing is at scallop / tan = 3e-8 mm; resolving it took a minute and 4.6 GB (cusp_mm
+    # lays out w / s beads), although any spacing under --min-spacing is refused anyway.
+    import optim.scallop
+
+    real, evaluated = optim.scallop.cusp_mm, []
+
+    def spy(spacing_mm, *args):
+        evaluated.append(float(np.min(spacing_mm)))
+        return real(spacing_mm, *args)
+
+    monkeypatch.setattr(optim.scallop, "cusp_mm", spy)
+    with pytest.raises(InfeasibleError, match=r"scallop: band 0 .* minimum spacing 0.2250 mm") as exc:
+        tune(tilted, TuneParams(scallop_mm=1e-8, bead_height_mm=0.002, angle_deg=0.0))
+    assert exc.value.constraint == "scallop" and "0.0000" not in str(exc.value)
+    assert min(evaluated) >= 0.45 / 16  # the coarse scan's first spacing; no bisection below the minimum
+
+
 def test_infeasible_segment_rate_against_chord(cylinder):
     # Steps on the cylinder must be <= 2 sqrt(2 tol R) = 1.26 mm; 60 m/min at 200 segments/s needs >= 5 mm.
     with pytest.raises(InfeasibleError, match="segment-rate") as exc:
@@ -280,6 +298,15 @@ def test_max_spacing_meets_the_tolerance_and_no_more(tol, tan, kappa, h):
     assert cusp_mm(s, 0.45, h, tan, kappa)[0] <= tol + 1e-9
     if s < 0.45:
         assert cusp_mm(min(s * 1.02, 0.45), 0.45, h, tan, kappa)[0] > tol
+
+
+def test_max_spacing_floor():
+    """Above the floor the crossing is the same; where it lies below the floor the answer is 0."""
+    tan, kappa = np.array([0.0, 0.3]), np.array([0.0, 0.0])
+    free = max_spacing_for_scallop(0.05, 0.45, 0.2, tan, kappa)
+    assert np.array_equal(max_spacing_for_scallop(0.05, 0.45, 0.2, tan, kappa, floor_mm=0.9 * free.min()), free)
+    floored = max_spacing_for_scallop(0.05, 0.45, 0.2, tan, kappa, floor_mm=0.5 * (free[0] + free[1]))
+    assert floored[np.argmin(free)] == 0.0 and floored[np.argmax(free)] == pytest.approx(free.max(), rel=1e-6)
 
 
 def test_cusp_on_a_plane_is_the_bead_ripple():

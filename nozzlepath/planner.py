@@ -46,6 +46,8 @@ MIN_STEP_CELLS = 0.25
 # Step shortening: new = old * max(SHRINK_FLOOR, SHRINK_MARGIN * sqrt(tol / deviation)).
 SHRINK_MARGIN = 0.98
 SHRINK_FLOOR = 0.25
+# Most raster lines a plan may need (a 200 mm part at 2 um spacing); more is a unit slip, not a plan.
+MAX_RASTER_LINES = 100_000
 
 
 @dataclass(frozen=True)
@@ -320,6 +322,18 @@ def _runs(points: np.ndarray, brk: np.ndarray) -> list[np.ndarray]:
     return [r for r in np.split(points, cuts) if r.shape[0] >= 2]
 
 
+def _check_line_count(params: PlanParams, v_max_mm: float) -> None:
+    """ParameterError when the pick spacing allowed (w, capped by the schedule) needs over MAX_RASTER_LINES lines."""
+    edges = [0.0] + [v for v, _ in params.pick_schedule_mm or () if 0.0 < v < v_max_mm] + [v_max_mm]
+    lines = sum((b - a) / min(params.width_mm, params.pick_cap_mm(a)) for a, b in zip(edges[:-1], edges[1:],
+                                                                                       strict=True))
+    if lines > MAX_RASTER_LINES:
+        by_schedule = any(params.pick_cap_mm(a) < params.width_mm for a in edges[:-1])
+        given = f"pick_schedule_mm {params.pick_schedule_mm}" if by_schedule else f"width_mm = {params.width_mm:g}"
+        raise ParameterError(f"{given} needs at least {lines:.3g} raster lines over the part's "
+                             f"{v_max_mm:g} mm; at most {MAX_RASTER_LINES} are planned (pick spacings are in mm)")
+
+
 def _resolve(surface, nozzle):
     if isinstance(surface, NLSurface):
         if nozzle is not None and nozzle != surface.nozzle:
@@ -407,6 +421,7 @@ def plan(surface, nozzle: Nozzle | None = None, params: PlanParams | None = None
     zm = nls.zmap
     loops = perimeter_loops(zm)
     frame, _, v_max = raster_frame(zm, params.angle_deg, loops=loops)
+    _check_line_count(params, v_max)
     fld = frame.field(nls)
     walker = _Walker(nls, params)
     runs = []  # (points, v_mm, line_index, kind)

@@ -403,3 +403,13 @@ def test_plan_refuses_a_mismatched_nozzle_and_non_surfaces():
         plan(nls, Nozzle(half_angle_deg=30))
     with pytest.raises(ParameterError, match="ZMap or an NLSurface"):
         plan(np.zeros((5, 5)))
+
+
+@pytest.mark.parametrize("params, word", [
+    (PlanParams(width_mm=1e-6), "width_mm"),
+    (PlanParams(pick_schedule_mm=((0.0, 0.3), (2.0, 1e-300))), "pick_schedule"),
+])
+def test_a_pick_spacing_that_needs_too_many_raster_lines_is_refused_before_planning(params, word):
+    x, _ = grid(n=41)
+    with pytest.raises(ParameterError, match=rf"{word}.*at least [0-9.e+]+ raster lines"):
+        plan(ZMap(np.zeros_like(x), H), Nozzle(), params)

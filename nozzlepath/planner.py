@@ -415,13 +415,13 @@ def plan(surface, nozzle: Nozzle | None = None, params: PlanParams | None = None
     params = params or PlanParams()
     extrusion = extrusion or ExtrusionParams()
     nls = _resolve(surface, nozzle)
-    report = check_printability(nls, params.reach_tolerance_mm, suggest_nozzle=False)
-    if not report.printable and not params.allow_unprintable:
-        raise UnprintableError(report.summary(), report)
     zm = nls.zmap
     loops = perimeter_loops(zm)
     frame, _, v_max = raster_frame(zm, params.angle_deg, loops=loops)
     _check_line_count(params, v_max)
+    report = check_printability(nls, params.reach_tolerance_mm, suggest_nozzle=False)
+    if not report.printable and not params.allow_unprintable:
+        raise UnprintableError(report.summary(), report)
     fld = frame.field(nls)
     walker = _Walker(nls, params)
     runs = []  # (points, v_mm, line_index, kind)

@@ -90,7 +90,8 @@ def test_header_footer_and_offset_files(tmp_path, small):
 
 
 BAD = [
-    (["--width", "0"], "width"), (["--width", "nan"], "width"), (["--lambda-max", "-1"], "lambda_max"),
+    (["--width", "0"], "width"), (["--width", "nan"], "width"), (["--width", "1e-6"], "raster lines"),
+    (["--lambda-max", "-1"], "lambda_max"),
     (["--tol", "0"], "tol"), (["--reach-tol", "-1"], "reach_tol"), (["--angle", "inf"], "angle"),
     (["--pattern", "spiral"], "pattern"),
     (["--pick-schedule", "0:0.3,x"], "pick-schedule"), (["--pick-schedule", "2:0.3,1:0.2"], "sorted"),

@@ -107,16 +107,19 @@ _FLAGS = {"width_mm": "--width", "lambda_max_mm": "--lambda-max", "tol_mm": "--t
           "offset_mm": "--offset"}
 
 
+def _naming_flag(exc: ParameterError) -> ParameterError:
+    """``exc`` with the flag the user typed in front, where its message starts with a parameter's field name."""
+    text = str(exc)
+    flag = next((f for key, f in _FLAGS.items() if text.startswith(key)), None)
+    return exc if flag is None else ParameterError(f"{flag}: {text}")
+
+
 def params_from_args(args):
     """(PlanParams, ExtrusionParams, MachineParams) from the flags; ParameterError naming the flag, before any work."""
     try:
         return _params(args)
     except ParameterError as exc:
-        text = str(exc)
-        flag = next((f for key, f in _FLAGS.items() if text.startswith(key)), None)
-        if flag is None:
-            raise
-        raise ParameterError(f"{flag}: {text}") from None
+        raise _naming_flag(exc) from None
 
 
 def _params(args):
@@ -146,7 +149,10 @@ def run(args) -> int:
     require_suffix(args.plot, ".png", "--plot")
     zmap = surface_from_args(args)
     nozzle = nozzle_from_args(args)
-    toolpath = plan(zmap, nozzle, plan_params, extrusion=extrusion, progress=not args.quiet)
+    try:
+        toolpath = plan(zmap, nozzle, plan_params, extrusion=extrusion, progress=not args.quiet)
+    except ParameterError as exc:  # a value only the surface shows to be out of range
+        raise _naming_flag(exc) from None
     text = gcode_text(toolpath, machine)
     report = toolpath.report(machine)
     require_finite_report(report, "--feed, --travel-feed, --retract, --clearance")

@@ -143,6 +143,15 @@ def test_values_that_overflow_exit_2_and_leave_no_file(tmp_path, small, capsys, 
 def test_bad_output_path_and_missing_surface(tmp_path, small, capsys):
     assert main(["plan", small, "-o", str(tmp_path / "x.txt"), "--quiet"]) == 2
     assert "-o/--output" in capsys.readouterr().err
+    (tmp_path / "d.gcode").mkdir()
+    (tmp_path / "d.json").mkdir()
+    assert main(["plan", small, "--spacing", "0.4", "-o", str(tmp_path / "d.gcode"), "--quiet"]) == 2
+    assert "-o/--output" in capsys.readouterr().err
+    out = tmp_path / "x.gcode"
+    assert main(["plan", small, "--spacing", "0.4", "-o", str(out), "--json", str(tmp_path / "d.json"), "--quiet"]) == 2
+    assert "--json" in capsys.readouterr().err and not out.exists()  # refused before the G-code is written
+    (tmp_path / "d.gcode").rmdir()
+    (tmp_path / "d.json").rmdir()
     assert main(["plan", small, "-o", str(tmp_path / "nodir" / "x.gcode"), "--quiet"]) == 2
     assert main(["plan", str(tmp_path / "none.npy"), "-o", str(tmp_path / "x.gcode"), "--quiet"]) == 2
     assert "not found" in capsys.readouterr().err

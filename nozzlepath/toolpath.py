@@ -20,6 +20,13 @@ EXTRUSION_MODELS = ("paper", "bead")
 DEFAULT_BEAD_HEIGHT_MM = 0.2
 
 
+def _flag(name, value) -> bool:
+    """``value`` as a bool; ParameterError for anything but True/False (a string "no" is not False)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ParameterError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
+
+
 def _schedule(value):
     """Validate a pick schedule: a sorted tuple of (v_from_mm >= 0, spacing_mm > 0) pairs."""
     if value is None:
@@ -95,12 +102,8 @@ class PlanParams:
         if self.pattern not in PATTERNS:
             raise ParameterError(f"pattern must be one of {PATTERNS}, got {self.pattern!r}")
         s("pick_schedule_mm", _schedule(self.pick_schedule_mm))
-        if not isinstance(self.allow_unprintable, (bool, np.bool_)):
-            raise ParameterError(f"allow_unprintable must be True or False, got {self.allow_unprintable!r}")
-        s("allow_unprintable", bool(self.allow_unprintable))
-        if not isinstance(self.perimeters, (bool, np.bool_)):
-            raise ParameterError(f"perimeters must be True or False, got {self.perimeters!r}")
-        s("perimeters", bool(self.perimeters))
+        s("allow_unprintable", _flag("allow_unprintable", self.allow_unprintable))
+        s("perimeters", _flag("perimeters", self.perimeters))
         s("clearance_mm", number("clearance_mm", self.clearance_mm, low=0.0))
         if self.reach_tol_mm is not None:
             s("reach_tol_mm", number("reach_tol_mm", self.reach_tol_mm, low=0.0, low_open=True))
@@ -186,7 +189,7 @@ class MachineParams:
         s("retract_mm", number("retract_mm", self.retract_mm, low=0.0))
         s("offset_mm", xy_pair("offset_mm", self.offset_mm))
         s("z_offset_mm", number("z_offset_mm", self.z_offset_mm))
-        s("relative_e", bool(self.relative_e))
+        s("relative_e", _flag("relative_e", self.relative_e))
         for name in ("header", "footer"):
             text = getattr(self, name)
             if text is not None and not isinstance(text, str):

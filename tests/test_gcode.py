@@ -13,7 +13,7 @@ import pytest
 from gcodeparser import parse_gcode_lines
 from reference import brute_cspace_points
 
-from nozzlepath import GCodeError, Nozzle, ZMap, nl_surface
+from nozzlepath import GCodeError, Nozzle, ParameterError, ZMap, nl_surface
 from nozzlepath.gcode import gcode_text
 from nozzlepath.planner import plan
 from nozzlepath.toolpath import MachineParams, PlanParams
@@ -225,3 +225,12 @@ def test_numbers_that_overflow_are_refused_not_written_as_inf(machine, params):
     tp = plan(ZMap(z, h), Nozzle(), params)
     with pytest.raises(GCodeError, match="non-finite"):
         gcode_text(tp, machine)
+
+
+@pytest.mark.parametrize("kwargs, word", [
+    ({"relative_e": "no"}, "relative_e"), ({"relative_e": 1}, "relative_e"), ({"feed_mm_min": 0}, "feed_mm_min"),
+    ({"retract_mm": -1}, "retract_mm"), ({"offset_mm": (1.0,)}, "offset_mm"), ({"header": 5}, "header"),
+])
+def test_bad_machine_params_are_refused_with_the_name(kwargs, word):
+    with pytest.raises(ParameterError, match=word):
+        MachineParams(**kwargs)

@@ -255,7 +255,9 @@ def rasterise(beads: Beads, zmap: ZMap, *, progress: bool = False):
 
 
 def interior_mask(mask: np.ndarray, spacing_mm: float, margin_mm: float) -> np.ndarray:
-    """(ny, nx) bool: part nodes at least ``margin_mm`` from every node outside the part (and the grid's border).
+    """(ny, nx) bool: part nodes at least ``margin_mm`` in from the part's edge (its outermost nodes).
+
+    Measured to the nearest node outside the part (or beyond the grid's border) less one spacing.
 
     >>> interior_mask(np.ones((1, 7), bool), 1.0, 2.0).astype(int).tolist()
     [[0, 0, 0, 0, 0, 0, 0]]

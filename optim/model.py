@@ -59,6 +59,10 @@ TIE_BREAK = 1e-3
 #: Clarabel's settings, explicit rather than its defaults: degenerate instances (every step at a bound,
 #: a flat part) need more than the default 200 interior-point iterations to reach full accuracy.
 SOLVER_OPTIONS = {"max_iter": 1000}
+#: Tried when the first solve fails: symmetric instances with many bands (a plane at 40 or more) stall
+#: ("InsufficientProgress") at Clarabel's default step of 0.99 of the way to the cone's boundary; shorter
+#: steps reach the optimum.
+RETRY_SOLVER_OPTIONS = {**SOLVER_OPTIONS, "max_step_fraction": 0.9}
 
 CONSTRAINT_GROUPS = (
     "coverage", "scallop", "min_spacing", "smooth", "step_rule", "chord", "chord_unseen", "lambda_cap",
@@ -248,25 +252,38 @@ class TuneModel:
         p["min_step"].value = float(data.min_step_mm)
         p["perimeter_arc"].value = max(float(data.perimeter_arc_mm), TINY)
 
+    def _solve_quietly(self, options: dict) -> None:
+        with warnings.catch_warnings():
+            # An "inaccurate" optimum is checked against every constraint by the caller instead.
+            warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
+            # The GP's log-space form expands the posynomials term by term; with many bands cvxpy
+            # hints at its compile time, which is measured (benchmarks/bench_tune.py) and paid once.
+            warnings.filterwarnings("ignore", message=".*contains too many subexpressions", category=UserWarning)
+            self.problem.solve(gp=True, solver=cp.CLARABEL, **options)
+
     def solve(self, data: ModelData) -> ModelSolution:
-        """Solve for ``data``; :class:`InfeasibleError` naming the constraint if it cannot be met."""
+        """Solve for ``data``; :class:`InfeasibleError` naming the constraint if it cannot be met.
+
+        Solved with ``SOLVER_OPTIONS``, and again with ``RETRY_SOLVER_OPTIONS`` if that fails or
+        returns no accepted optimum.
+        """
         check_feasible(data)
         self._set(data)
         t0 = time.perf_counter()
-        try:
-            with warnings.catch_warnings():
-                # An "inaccurate" optimum is checked against every constraint below instead.
-                warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
-                # The GP's log-space form expands the posynomials term by term; with many bands cvxpy
-                # hints at its compile time, which is measured (benchmarks/bench_tune.py) and paid once.
-                warnings.filterwarnings("ignore", message=".*contains too many subexpressions", category=UserWarning)
-                self.problem.solve(gp=True, solver=cp.CLARABEL, **SOLVER_OPTIONS)
-        except cp.error.SolverError as exc:
-            raise InfeasibleError(f"the GP solver failed ({exc}); constraints: {', '.join(CONSTRAINT_GROUPS)}",
-                                  "solver") from None
+        for options in (SOLVER_OPTIONS, RETRY_SOLVER_OPTIONS):
+            try:
+                self._solve_quietly(options)
+            except cp.error.SolverError as exc:
+                failure, status, worst = exc, None, math.inf
+                continue
+            failure, status = None, self.problem.status
+            worst = self.worst_violation() if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) else math.inf
+            if worst <= ACCEPT_VIOLATION:
+                break
         elapsed = time.perf_counter() - t0
-        status = self.problem.status
-        worst = self.worst_violation() if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) else math.inf
+        if failure is not None:
+            raise InfeasibleError(f"the GP solver failed ({failure}); constraints: {', '.join(CONSTRAINT_GROUPS)}",
+                                  "solver") from None
         if worst > ACCEPT_VIOLATION:
             raise InfeasibleError(
                 f"the tuning problem is {status} (worst constraint violated by {worst:.3g} of its bound) although "

@@ -282,6 +282,16 @@ def test_many_bands_solve_quietly(tilted):
     assert np.allclose(r.solution.pick_spacing_mm, 0.45 * math.cos(math.atan(TAN)), rtol=1e-5)
 
 
+def test_many_bands_on_planes(plane, tilted):
+    # Clarabel's default step (0.99 of the way to the cone's boundary) stalls on these symmetric instances
+    # ("InsufficientProgress") from about 40 bands on; they were refused as a solver failure.
+    flat = tune(plane, TuneParams(scallop_mm=0.2, n_bands=40))
+    assert np.allclose(flat.solution.pick_spacing_mm, 0.45, rtol=1e-6)
+    assert flat.lambda_max_mm == pytest.approx(2.0, rel=1e-6)
+    r = tune(tilted, TuneParams(scallop_mm=0.5, angle_deg=0.0, n_bands=40))
+    assert np.allclose(r.solution.pick_spacing_mm, 0.45 * math.cos(math.atan(TAN)), rtol=1e-5)
+
+
 def test_gp_rejects_a_step_floor_over_the_cap():
     model = TuneModel(2, 1)
     d = _data(2, 1, (10.0, 0.01, 1.0, 0.45, 0.45, 0.2, 0.5, 0.8, 1.2, 10.0))

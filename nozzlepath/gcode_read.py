@@ -16,7 +16,8 @@ Understood (Marlin semantics):
 
 Every other code (M104, M106, T0, G4, ...) is ignored. Refused with a :class:`GCodeError` naming the
 line: inches (G20), volumetric E (M200 D>0), arcs outside the XY plane or with P turns, impossible arc
-radii, and any word whose value is missing (a truncated line), not a number, or not finite (NaN, inf).
+radii, arcs needing more than :data:`MAX_ARC_CHORDS` chords, and any word whose value is missing (a
+truncated line), not a number, or not finite (NaN, inf).
 """
 
 from __future__ import annotations
@@ -32,6 +33,8 @@ from .errors import GCodeError
 
 #: Largest distance between an arc and its chords (mm) when G2/G3 are split into G1 segments.
 ARC_CHORD_TOL_MM = 1e-3
+#: Most chords one arc may need at that tolerance (a full circle of 2 km radius); more is refused, not read.
+MAX_ARC_CHORDS = 100_000
 
 _WORD = re.compile(r"([A-Z])([^A-Z]*)")
 _PAREN = re.compile(r"\([^)]*\)")
@@ -238,6 +241,9 @@ class _Reader:
             sweep = sweep + 2 * math.pi if sweep <= 1e-12 else sweep
         step = 2 * math.acos(max(1 - ARC_CHORD_TOL_MM / radius, -1.0)) if radius > ARC_CHORD_TOL_MM else math.pi
         n = max(1, math.ceil(abs(sweep) / step))
+        if n > MAX_ARC_CHORDS:
+            self.fail(lineno, text, f"an arc of radius {radius:.6g} mm would need {n} chords within "
+                      f"{ARC_CHORD_TOL_MM} mm (at most {MAX_ARC_CHORDS})")
         for k in range(1, n + 1):
             t = k / n
             if k == n:

@@ -138,6 +138,7 @@ def test_other_codes_are_ignored():
         ("G2 X1 Y0 I0.5 P2", "P \\(full turns\\)"),
         ("G1 X1*12x", "checksum \\*12x is not a number"),
         ("12 G1", "must start with a letter"),
+        ("G2 X0 Y0 I" + "1" + "0" * 12 + " J0", "chords"),  # a full circle of radius 1e12 mm: 7e7 chords
     ],
 )
 def test_bad_gcode_names_the_line(line, why):

@@ -450,6 +450,20 @@ def test_cli_bad_input_exit_2_and_no_output(tmp_path, capsys, extra, gcode_text,
     assert set(os.listdir(tmp_path)) == before
 
 
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
+def test_cli_refuses_a_report_that_overflows_and_writes_nothing(tmp_path, capsys):
+    surface = tmp_path / "s.npy"
+    np.save(surface, np.zeros((11, 11)))
+    g = tmp_path / "in.gcode"
+    g.write_text("G1 X0.2 Y0.5\nG1 X0.8 E0.1")
+    before = set(os.listdir(tmp_path))
+    code = main(["simulate", str(g), "--surface", str(surface), "--z-offset", "1e200", "--quiet",
+                 "--json", str(tmp_path / "r.json"), "--heightmap", str(tmp_path / "h.npy")])
+    assert code == 2
+    assert re.search(r"non-finite numbers \(part\.rms_mm = inf.*--z-offset", capsys.readouterr().err)
+    assert set(os.listdir(tmp_path)) == before
+
+
 # ---------------------------------------------------------------- STL solid and docstrings
 
 

@@ -78,7 +78,7 @@ def run(args) -> int:
     moves = read_gcode(args.gcode, progress=progress)
     result = simulate(moves, zmap, params, progress=progress)
     report = dict(result.report, gcode=os.fspath(args.gcode), surface=os.fspath(args.surface))
-    require_finite_report(report, "--spacing, --z-offset, --offset")
+    require_finite_report(report, "--z-offset, --offset, --spacing")
     if report["part"]["rms_mm"] is None:
         print("nozzlepath: warning: no bead covers the design's grid; check --offset (the G-code X,Y of grid "
               "node (0,0)) and --spacing", file=sys.stderr)

@@ -37,6 +37,7 @@ SAG_SCALE_TOL = 4.0  # chord sags are squashed by tanh(sag / (4 tol))
 LOG10_RADIUS_SCALE = 3.0  # radius feature: log10(R / 1 mm) / 3, clipped to [-1, 1]
 _N_EXTRA = 6  # alpha_f, alpha_p, radius, rule step, progress, remaining
 LINE_CHECKS = ("samples", "planner")
+RESET_OPTIONS = ("surface_index",)
 
 
 def _number(name: str, value, low: float, high: float = math.inf, *, low_open: bool = True) -> float:
@@ -129,8 +130,9 @@ class StepLengthEnv(gym.Env):
     ``reset`` draws a surface (a random smooth one from ``surface_spec``, or one of the fixed
     ``surfaces``, both from ``np_random``), computes its NL-surface and starts at the first
     NL-point of the first pass, at the part's edge (v = 0 of ``planner.raster_frame``).
-    ``options={"surface_index": k}`` picks fixed surface k. Surfaces are not checked for
-    printability: the env plans on the NL-surface, as ``plan`` does with ``allow_unprintable``.
+    ``options={"surface_index": k}`` picks fixed surface k (the only option; others are refused).
+    Surfaces are not checked for printability: the env plans on the NL-surface, as ``plan`` does
+    with ``allow_unprintable``.
 
     ## Episode End
 
@@ -205,13 +207,16 @@ class StepLengthEnv(gym.Env):
         if not isinstance(self.nozzle, Nozzle):
             raise ParameterError(f"nozzle must be a nozzlepath.Nozzle, got {type(nozzle).__name__}")
         self.params = PlanParams(width_mm=width_mm, lambda_max_mm=lambda_max_mm, tol_mm=tol_mm, angle_deg=angle_deg)
+        if not isinstance(continuous, (bool, np.bool_)):
+            raise ParameterError(f"continuous must be True or False, got {continuous!r}")
         self.continuous = bool(continuous)
         self.step_fractions = _fractions("step_fractions", step_fractions)
         if self.step_fractions[-1] > 1.0:
             raise ParameterError(f"step_fractions must be <= 1 (fractions of lambda_max), got {step_fractions!r}")
         self.min_fraction = _number("min_fraction", min_fraction, 0.0, 1.0 - 1e-9)
         self.lookahead_mm = _fractions("lookahead_fractions", lookahead_fractions) * self.params.lambda_max_mm
-        if n_passes is not None and (not isinstance(n_passes, (int, np.integer)) or n_passes < 1):
+        if n_passes is not None and (not isinstance(n_passes, (int, np.integer)) or isinstance(n_passes, bool)
+                                     or n_passes < 1):
             raise ParameterError(f"n_passes must be None (the whole part) or an integer >= 1, got {n_passes!r}")
         self.n_passes = None if n_passes is None else int(n_passes)
         self.sample_spacing_mm = None if sample_spacing_mm is None else _number("sample_spacing_mm",
@@ -242,6 +247,9 @@ class StepLengthEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         options = options or {}
+        unknown = sorted(set(options) - set(RESET_OPTIONS), key=str)
+        if unknown:
+            raise ParameterError(f"reset options must be among {RESET_OPTIONS}, got {unknown}")
         if self.surfaces is None:
             if "surface_index" in options:
                 raise ParameterError("options['surface_index'] needs fixed surfaces (surfaces=...)")
@@ -452,6 +460,8 @@ class StepLengthEnv(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
+        if self._nls is None:
+            raise NozzlePathError("nothing to render yet: call reset() before render()")
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
 

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from nozzlepath.checks import number
 from nozzlepath.errors import ParameterError
 from nozzlepath.zmap import ZMap
 
@@ -79,7 +80,7 @@ class SurfaceSpec:
         if not math.isfinite(size) or size < 4 * h:
             raise ParameterError(f"size_mm must be finite and >= 4 grid spacings ({4 * h} mm), got {self.size_mm!r}")
         try:
-            n0, n1 = (int(v) for v in self.n_features)
+            n0, n1 = (number("n_features", v, integer=True) for v in self.n_features)
         except (TypeError, ValueError):
             raise ParameterError(f"n_features must be a pair of integers (min, max), got {self.n_features!r}") from None
         if not 1 <= n0 <= n1 <= 64:

@@ -167,6 +167,8 @@ def test_render_draws_the_pass():
     assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
     assert frame.std() > 0  # something was drawn
     assert StepLengthEnv(surface_spec=SMALL).render() is None
+    with pytest.raises(NozzlePathError, match="reset"):
+        StepLengthEnv(surface_spec=SMALL, render_mode="rgb_array").render()
 
 
 # --- rewards -------------------------------------------------------------------------------------
@@ -412,6 +414,7 @@ def test_surface_curvature_follows_its_range():
         ({"max_slope_deg": 90.0}, "max_slope_deg"),
         ({"kinds": ("bump", "spike")}, "kinds"),
         ({"base_height_mm": float("nan")}, "base_height_mm"),
+        ({"n_features": (2.5, 3)}, "n_features"),
     ],
 )
 def test_bad_surface_spec_is_refused(kwargs, match):
@@ -429,6 +432,8 @@ def test_bad_surface_spec_is_refused(kwargs, match):
         ({"min_fraction": 0.0}, "min_fraction"),
         ({"lookahead_fractions": (0.5, float("inf"))}, "lookahead_fractions"),
         ({"n_passes": 0}, "n_passes"),
+        ({"n_passes": True}, "n_passes"),
+        ({"continuous": "no"}, "continuous"),
         ({"sample_spacing_mm": -0.1}, "sample_spacing_mm"),
         ({"w_point": -1.0}, "w_point"),
         ({"excess_clip_tol": 0.0}, "excess_clip_tol"),
@@ -480,6 +485,8 @@ def test_bad_surface_index_is_refused():
     env = StepLengthEnv(surfaces=[plane()])
     with pytest.raises(ParameterError, match="surface_index"):
         env.reset(options={"surface_index": 1})
+    with pytest.raises(ParameterError, match=r"options must be among .*surface_index.*got \['surface_idx'\]"):
+        env.reset(options={"surface_idx": 0})  # not silently ignored
     with pytest.raises(ParameterError, match="surface_index"):
         StepLengthEnv(surface_spec=SMALL).reset(options={"surface_index": 0})
 

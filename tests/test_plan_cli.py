@@ -46,7 +46,7 @@ def test_peaks_is_refused_with_the_check_message_then_planned_when_allowed(tmp_p
     assert main(["plan", path, "-o", str(out), "--json", str(rep), "--quiet", "--allow-unprintable"]) == 0
     report = json.loads(rep.read_text())
     assert report["printable"] is False and 0 < report["unreachable_fraction"] < 0.2
-    assert "cannot reach" in capsys.readouterr().out
+    assert "cannot reach" in capsys.readouterr().err  # warnings go to stderr, as simulate's do
 
 
 def test_same_inputs_same_bytes_and_plot(tmp_path, small):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 from ..errors import ParameterError
 from ..fileio import write_json_atomic
 from ..toolpath import EXTRUSION_MODELS, PATTERNS, ExtrusionParams, MachineParams, PlanParams
@@ -175,5 +177,5 @@ def run(args) -> int:
           f"about {r['est_print_time_s']:.0f} s -> {args.output}")
     if not r["printable"]:
         print(f"warning: the nozzle cannot reach {100 * r['unreachable_fraction']:.2f} % of the part "
-              "(planned on the NL-surface anyway: collision-free, but off the design there)")
+              "(planned on the NL-surface anyway: collision-free, but off the design there)", file=sys.stderr)
     return EXIT_OK

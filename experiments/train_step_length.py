@@ -5,7 +5,7 @@
 
 Hyperparameters and environment arguments come from a YAML file (``--config``, default
 ``experiments/configs/<algo>.yaml``): top-level ``env_id`` and ``env_kwargs`` (the
-``StepLengthEnv`` arguments; ``surface_spec`` as a mapping of ``SurfaceSpec`` fields) and a
+``StepLengthEnv`` arguments; ``surface_spec`` and ``nozzle`` as mappings of their fields) and a
 section named after the algorithm with the SB3 constructor arguments. The run's folder gets
 ``model.zip`` (the final model), ``evaluations.npz`` (EvalCallback's returns on a separately
 seeded, Monitor-wrapped environment), ``config.yaml`` (the exact resolved config, the
@@ -98,12 +98,17 @@ def load_config(path: str) -> dict:
     return cfg
 
 
+#: StepLengthEnv arguments that a config gives as mappings of their dataclass's fields.
+DATACLASS_ARGS = {"surface_spec": SurfaceSpec, "nozzle": Nozzle}
+
+
 def env_kwargs_from_config(raw: dict | None) -> dict:
-    """StepLengthEnv keyword arguments from the config's plain YAML values."""
+    """StepLengthEnv keyword arguments from the config's plain YAML values (``DATACLASS_ARGS`` as mappings)."""
     kwargs = dict(raw or {})
-    if isinstance(kwargs.get("surface_spec"), dict):
-        spec = {k: tuple(v) if isinstance(v, list) else v for k, v in kwargs["surface_spec"].items()}
-        kwargs["surface_spec"] = SurfaceSpec(**spec)
+    for name, cls in DATACLASS_ARGS.items():
+        if isinstance(kwargs.get(name), dict):
+            fields = {k: tuple(v) if isinstance(v, list) else v for k, v in kwargs[name].items()}
+            kwargs[name] = cls(**fields)
     return kwargs
 
 

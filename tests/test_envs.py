@@ -555,3 +555,15 @@ def test_evaluation_runs_the_agents_training_environment():
         with open(os.path.join(runs, run, "config.yaml"), encoding="utf-8") as fh:
             configs.append((run, yaml.safe_load(fh)))
     assert len(configs) >= 4 and evaluate.training_env_kwargs(configs) == {}
+
+
+def test_config_env_kwargs_build_the_nozzle_and_the_surface_spec():
+    """A config's env_kwargs may hold the mappings config.yaml records under env_resolved."""
+    pytest.importorskip("stable_baselines3")
+    pytest.importorskip("yaml")
+    train = _load_script("train_step_length")
+    kwargs = train.env_kwargs_from_config({"nozzle": {"tip_diameter_mm": 0.4, "block_offset_mm": [0.0, 0.0]},
+                                           "surface_spec": {"size_mm": 5.0, "n_features": [1, 2]}})
+    env = StepLengthEnv(**kwargs)
+    assert env.nozzle == Nozzle(tip_diameter_mm=0.4)
+    assert env.surface_spec == SurfaceSpec(size_mm=5.0, n_features=(1, 2))

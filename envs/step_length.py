@@ -454,6 +454,11 @@ class StepLengthEnv(gym.Env):
         f[k2 + 5] = min(1.0, (p.length_mm - self._s) / lam_max)
         return f.astype(np.float32)
 
+    @property
+    def nls(self):
+        """The current episode's ``nozzlepath.cspace.NLSurface`` (None before the first reset)."""
+        return self._nls
+
     def _info(self) -> dict:
         return {"n_points": self._n_points, "pass_index": self._passes_done, "v_mm": self._v}
 

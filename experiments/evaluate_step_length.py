@@ -123,7 +123,7 @@ def run_episode(env: StepLengthEnv, policy, reset_kwargs: dict) -> dict:
     d = np.asarray(devs)
     tol = env.params.tol_mm
     # The planner's own check, bisected between samples wherever a gap could exceed tol: exact above tol.
-    exact = np.array([max(line_deviation(env.unwrapped._nls, ln[:3], ln[3:], stop_mm=tol)) for ln in lines])
+    exact = np.array([max(line_deviation(env.unwrapped.nls, ln[:3], ln[3:], stop_mm=tol)) for ln in lines])
     return {"n_points": info["n_points"], "return": total, **deviation_metrics(d, exact, tol), "_devs": d,
             "_exact": exact}
 

@@ -252,7 +252,7 @@ def test_observation_carries_the_planners_rule():
     k2 = 2 * env.lookahead_mm.size
     for _ in range(40):
         p, s = env._profile, env._s
-        rule = step_rule(env._nls, env.frame, p.u_start_mm + s, p.v_mm, env.params, remaining_mm=p.length_mm - s)
+        rule = step_rule(env.nls, env.frame, p.u_start_mm + s, p.v_mm, env.params, remaining_mm=p.length_mm - s)
         assert obs[k2] == pytest.approx(rule.alpha_f_deg / 90, abs=1e-6)
         assert obs[k2 + 1] == pytest.approx(rule.alpha_p_deg / 90, abs=1e-6)
         assert obs[k2 + 3] == pytest.approx(min(1.0, rule.lambda_mm / env.params.lambda_max_mm), abs=1e-6)
@@ -275,7 +275,7 @@ def test_nl_points_and_passes_follow_the_planner(angle_deg):
         cos_min = min(cos_min, math.cos(math.radians(env._rule[3])))
         _, _, terminated, _, info = env.step(np.array([0.3], np.float32))
         x1, y1, z1 = info["line_mm"][3:]
-        assert z1 == pytest.approx(float(env._nls.height_at(x1, y1)), abs=1e-12)
+        assert z1 == pytest.approx(float(env.nls.height_at(x1, y1)), abs=1e-12)
         if terminated:
             break
         if env._v != v:
@@ -296,7 +296,7 @@ def test_deviation_matches_the_planners_line_check():
         for a in [1.0, 0.5, -0.5, 1.0, 0.0, 0.7] * 5:
             _, _, terminated, _, info = env.step(np.array([a], np.float32))
             line = info["line_mm"]
-            gouge, flt = line_deviation(env._nls, line[:3], line[3:])
+            gouge, flt = line_deviation(env.nls, line[:3], line[3:])
             worst = max(worst, abs(info["gouge_mm"] - gouge), abs(info["float_mm"] - flt))
             if terminated:
                 break
@@ -317,7 +317,7 @@ def test_planner_line_check_scores_with_line_deviation():
         _, _, _, _, info_sampled = sampled.step(action)
         line = info["line_mm"]
         assert line == info_sampled["line_mm"]
-        gouge, flt = line_deviation(exact._nls, line[:3], line[3:], stop_mm=exact.params.tol_mm)
+        gouge, flt = line_deviation(exact.nls, line[:3], line[3:], stop_mm=exact.params.tol_mm)
         assert (info["gouge_mm"], info["float_mm"]) == (gouge, flt)
         larger += info["deviation_mm"] > info_sampled["deviation_mm"] + 1e-3
         if done:

@@ -45,14 +45,20 @@ class Measured:
 
 
 def short_steps(toolpath: Toolpath, min_step: float) -> tuple[int, float]:
-    """(count, shortest) of the steps shorter than ``min_step`` mm, leaving out each run's last step.
+    """(count, shortest) of the steps shorter than ``min_step`` mm, leaving out the steps that end a line.
 
-    A run's last step ends at the part's edge wherever that falls; every other step is the planner's
+    A run's last step ends at the part's edge, and the last step of a perimeter's straight edge at
+    its corner (where the run turns in XY), wherever that falls; every other step is the planner's
     choice, and those are what the segment-rate limit governs.
     """
     count, shortest = 0, np.inf
     for p in toolpath.passes:
-        steps = np.linalg.norm(np.diff(p.points, axis=0), axis=1)[:-1]
+        delta = np.diff(p.points, axis=0)
+        steps = np.linalg.norm(delta, axis=1)
+        heading = delta[:, :2] / np.linalg.norm(delta[:, :2], axis=1, keepdims=True)
+        chosen = np.zeros(steps.shape, dtype=bool)
+        chosen[:-1] = np.einsum("ij,ij->i", heading[:-1], heading[1:]) > 1.0 - 1e-9  # the line goes on straight
+        steps = steps[chosen]
         if steps.size:
             count += int(np.count_nonzero(steps < min_step * (1 - 1e-9)))
             shortest = min(shortest, float(steps.min()))

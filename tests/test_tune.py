@@ -382,3 +382,20 @@ def test_ripple_finer_than_the_fit_window_bounds_lambda_max():
     check = verify(r, nls)
     assert check.errors()["nl_points"] <= 0.10, check.errors()
     assert check.measured.max_deviation_mm <= 0.01 * (1 + 1e-9)
+
+
+def test_short_steps_leave_out_the_forced_ends_of_runs_and_perimeter_edges(plane):
+    from nozzlepath.planner import plan
+    from nozzlepath.toolpath import PlanParams
+    from optim.verify import short_steps
+
+    # 8 mm passes and perimeter edges in steps of 1.98 mm: each ends with a 0.08 mm step where the part
+    # or the edge ends, wherever that falls; those are not the planner's choice (the wave's perimeter corner
+    # at lambda_max 1 mm was counted and failed every such setting in tune_vs_grid).
+    tp = plan(plane, None, PlanParams(lambda_max_mm=1.98))
+    steps = {p.kind: np.linalg.norm(np.diff(p.points, axis=0), axis=1) for p in tp.passes}
+    assert np.sum(steps["perimeter"] < 0.1) == 4 and tp.n_perimeters == 1
+    assert short_steps(tp, 0.1) == (0, pytest.approx(1.98))
+    # Every other step counts: all of them are under 2 mm.
+    n_raster = sum(p.points.shape[0] - 2 for p in tp.passes if p.kind == "raster")
+    assert short_steps(tp, 2.0)[0] == n_raster + steps["perimeter"].size - 4

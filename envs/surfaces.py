@@ -28,13 +28,15 @@ from nozzlepath.zmap import ZMap
 FEATURE_KINDS = ("bump", "wave", "ridge")
 
 
-def _range(name: str, value, low: float, high: float = math.inf) -> tuple[float, float]:
+def _range(name: str, value, low: float) -> tuple[float, float]:
+    """A pair (min, max) of finite numbers with low < min <= max; ParameterError naming ``name`` otherwise."""
     try:
-        a, b = (float(v) for v in value)
+        a, b = value
     except (TypeError, ValueError):
         raise ParameterError(f"{name} must be a pair (min, max), got {value!r}") from None
-    if not (math.isfinite(a) and math.isfinite(b)) or not low < a <= b <= high:
-        raise ParameterError(f"{name} must satisfy {low} < min <= max <= {high}, got {value!r}")
+    a, b = number(f"{name} min", a, low=low, low_open=True), number(f"{name} max", b, low=low, low_open=True)
+    if a > b:
+        raise ParameterError(f"{name} must satisfy min <= max, got {value!r}")
     return a, b
 
 
@@ -73,24 +75,16 @@ class SurfaceSpec:
 
     def __post_init__(self):
         set_ = object.__setattr__
-        h = float(self.spacing_mm)
-        if not math.isfinite(h) or h <= 0:
-            raise ParameterError(f"spacing_mm must be finite and > 0, got {self.spacing_mm!r}")
-        size = float(self.size_mm)
-        if not math.isfinite(size) or size < 4 * h:
-            raise ParameterError(f"size_mm must be finite and >= 4 grid spacings ({4 * h} mm), got {self.size_mm!r}")
+        h = number("spacing_mm", self.spacing_mm, low=0.0, low_open=True)
+        size = number("size_mm (at least 4 grid spacings)", self.size_mm, low=4 * h)
         try:
             n0, n1 = (number("n_features", v, integer=True) for v in self.n_features)
         except (TypeError, ValueError):
             raise ParameterError(f"n_features must be a pair of integers (min, max), got {self.n_features!r}") from None
         if not 1 <= n0 <= n1 <= 64:
             raise ParameterError(f"n_features must satisfy 1 <= min <= max <= 64, got {self.n_features!r}")
-        slope = float(self.max_slope_deg)
-        if not 0 < slope < 90:
-            raise ParameterError(f"max_slope_deg must be in (0, 90) degrees, got {self.max_slope_deg!r}")
-        base = float(self.base_height_mm)
-        if not math.isfinite(base):
-            raise ParameterError(f"base_height_mm must be finite, got {self.base_height_mm!r}")
+        slope = number("max_slope_deg", self.max_slope_deg, low=0.0, low_open=True, high=90.0, high_open=True)
+        base = number("base_height_mm", self.base_height_mm)
         kinds = tuple(self.kinds)
         bad = sorted(set(kinds) - set(FEATURE_KINDS))
         if not kinds or bad:

@@ -415,6 +415,10 @@ def test_surface_curvature_follows_its_range():
         ({"kinds": ("bump", "spike")}, "kinds"),
         ({"base_height_mm": float("nan")}, "base_height_mm"),
         ({"n_features": (2.5, 3)}, "n_features"),
+        ({"spacing_mm": "fine"}, "spacing_mm"),
+        ({"size_mm": True}, "size_mm"),
+        ({"max_slope_deg": "steep"}, "max_slope_deg"),
+        ({"feature_size_mm": (1.0, float("inf"))}, "feature_size_mm"),
     ],
 )
 def test_bad_surface_spec_is_refused(kwargs, match):

@@ -6,11 +6,12 @@
 Hyperparameters and environment arguments come from a YAML file (``--config``, default
 ``experiments/configs/<algo>.yaml``): top-level ``env_id`` and ``env_kwargs`` (the
 ``StepLengthEnv`` arguments; ``surface_spec`` and ``nozzle`` as mappings of their fields) and a
-section named after the algorithm with the SB3 constructor arguments. The run's folder gets
-``model.zip`` (the final model), ``evaluations.npz`` (EvalCallback's returns on a separately
-seeded, Monitor-wrapped environment), ``config.yaml`` (the exact resolved config, the
-arguments and the library versions), ``command.txt`` (the command line), and TensorBoard logs
-under ``runs/`` (git-ignored) when tensorboard is installed.
+section named after the algorithm with the SB3 constructor arguments. The run's folder gets,
+together once training has finished (an interrupted run leaves none of them), ``model.zip``
+(the final model), ``config.yaml`` (the exact resolved config, the arguments and the library
+versions) and ``command.txt`` (the command line); and, written as training goes,
+``evaluations.npz`` (EvalCallback's returns on a separately seeded, Monitor-wrapped
+environment) and TensorBoard logs under ``runs/`` (git-ignored) when tensorboard is installed.
 """
 
 from __future__ import annotations
@@ -183,10 +184,6 @@ def main(argv=None) -> int:
             "numpy": str(np.__version__),
         },
     }
-    write_text_atomic(os.path.join(args.log_folder, "config.yaml"), yaml.safe_dump(resolved, sort_keys=True))
-    command = "python " + " ".join(shlex.quote(a) for a in ["experiments/train_step_length.py", *sys.argv[1:]]) \
-        if argv is None else "train_step_length.main(" + repr(list(argv)) + ")"
-    write_text_atomic(os.path.join(args.log_folder, "command.txt"), command + "\n")
     evaluate = EvalCallback(
         eval_env,
         n_eval_episodes=args.eval_episodes,
@@ -202,6 +199,11 @@ def main(argv=None) -> int:
         model.learn(total_timesteps=args.n_timesteps, callback=CallbackList([TqdmCallback(quiet), evaluate]))
         buf = io.BytesIO()
         model.save(buf)
+        # The run's files together, once it has finished: an interrupted run leaves none of them.
+        command = "python " + " ".join(shlex.quote(a) for a in ["experiments/train_step_length.py", *sys.argv[1:]]) \
+            if argv is None else "train_step_length.main(" + repr(list(argv)) + ")"
+        write_text_atomic(os.path.join(args.log_folder, "config.yaml"), yaml.safe_dump(resolved, sort_keys=True))
+        write_text_atomic(os.path.join(args.log_folder, "command.txt"), command + "\n")
         write_bytes_atomic(os.path.join(args.log_folder, "model.zip"), buf.getvalue())
     finally:
         train_env.close()

@@ -571,3 +571,23 @@ def test_config_env_kwargs_build_the_nozzle_and_the_surface_spec():
     env = StepLengthEnv(**kwargs)
     assert env.nozzle == Nozzle(tip_diameter_mm=0.4)
     assert env.surface_spec == SurfaceSpec(size_mm=5.0, n_features=(1, 2))
+
+
+def test_training_that_fails_leaves_no_run_files(tmp_path, monkeypatch):
+    """config.yaml, command.txt and model.zip are written together, once training has finished."""
+    pytest.importorskip("stable_baselines3")
+    pytest.importorskip("yaml")
+    train = _load_script("train_step_length")
+
+    class Broken(train.PPO):
+        def learn(self, *args, **kwargs):
+            raise KeyboardInterrupt  # an interrupted run
+
+    monkeypatch.setitem(train.ALGOS, "ppo", Broken)
+    config = tmp_path / "tiny.yaml"
+    config.write_text("ppo:\n  n_steps: 64\n  batch_size: 32\nenv_kwargs:\n  surface_spec:\n    size_mm: 5.0\n")
+    out = tmp_path / "run"
+    with pytest.raises(KeyboardInterrupt):
+        train.main(["--algo", "ppo", "--config", str(config), "--n-timesteps", "64", "--log-folder", str(out),
+                    "--quiet", "--no-tensorboard"])
+    assert not any((out / name).exists() for name in ("config.yaml", "command.txt", "model.zip"))

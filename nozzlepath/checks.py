@@ -54,3 +54,15 @@ def xy_pair(name, value, *, error=ParameterError) -> tuple[float, float]:
     except (TypeError, ValueError):
         raise error(f"{name} must be two numbers X,Y in mm, got {value!r}") from None
     return number(name, a, error=error), number(name, b, error=error)
+
+
+def parse_pair(text, name, sep=",", *, error=ParameterError, **bounds) -> tuple[float, float]:
+    """'20x16' (``sep`` 'x') or '1.5,-2' -> two finite numbers; a list or tuple of two is taken as is.
+
+    >>> parse_pair("20x16", "block", "x")
+    (20.0, 16.0)
+    """
+    parts = list(text) if isinstance(text, (list, tuple)) else str(text).lower().replace(" ", "").split(sep)
+    if len(parts) != 2:
+        raise error(f"{name} must be two numbers written A{sep}B, got {text!r}")
+    return number(name, parts[0], error=error, **bounds), number(name, parts[1], error=error, **bounds)

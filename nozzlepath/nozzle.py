@@ -20,7 +20,7 @@ import math
 import os
 from dataclasses import dataclass, fields
 
-from .checks import number
+from .checks import number, parse_pair
 from .errors import NozzleError
 
 # Footprints are closed; distances are compared in squared grid units with this slack so that
@@ -159,17 +159,6 @@ FIELD_NAMES = {
 }
 
 
-def parse_pair(text, name, sep) -> tuple[float, float]:
-    """'20x16' or '1.5,-2' -> (20.0, 16.0); NozzleError naming the field otherwise."""
-    if isinstance(text, (list, tuple)):
-        parts = list(text)
-    else:
-        parts = str(text).lower().replace(" ", "").split(sep)
-    if len(parts) != 2:
-        raise NozzleError(f"{name} must be two numbers written A{sep}B, got {text!r}")
-    return _finite(name, parts[0]), _finite(name, parts[1])
-
-
 def nozzle_from_mapping(values: dict, base: Nozzle | None = None) -> Nozzle:
     """A Nozzle from file/CLI field names (or dataclass names); unknown keys are refused."""
     known = set(FIELD_NAMES) | set(FIELD_NAMES.values())
@@ -180,9 +169,9 @@ def nozzle_from_mapping(values: dict, base: Nozzle | None = None) -> Nozzle:
     for key, value in values.items():
         attr = FIELD_NAMES.get(key, key)
         if attr == "block_size_mm" and value is not None:
-            value = parse_pair(value, "block", "x")
+            value = parse_pair(value, "block", "x", error=NozzleError)
         elif attr == "block_offset_mm":
-            value = parse_pair(value, "block_offset", ",")
+            value = parse_pair(value, "block_offset", ",", error=NozzleError)
         changes[attr] = value
     return (base or Nozzle()).replace(**changes)
 

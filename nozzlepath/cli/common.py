@@ -6,6 +6,7 @@ import argparse
 import math
 import sys
 
+from ..checks import parse_pair
 from ..errors import NozzlePathError, ParameterError, UnprintableError
 from ..nozzle import Nozzle, load_nozzle, nozzle_from_mapping
 from ..zmap import load_zmap
@@ -63,13 +64,7 @@ def run_guarded(func, args) -> int:
 
 def parse_xy(text, flag: str) -> tuple[float, float]:
     """'110,90' -> (110.0, 90.0) mm; ParameterError naming ``flag`` otherwise."""
-    parts = str(text).replace(" ", "").split(",")
-    try:
-        if len(parts) != 2:
-            raise ValueError
-        return float(parts[0]), float(parts[1])
-    except ValueError:
-        raise ParameterError(f"{flag} must be two numbers X,Y in mm, got {text!r}") from None
+    return parse_pair(text, flag, ",")
 
 
 def _non_finite(value, key=""):

@@ -15,6 +15,7 @@ import numpy as np
 
 from .nozzle import FOOTPRINT_EPS, Nozzle
 
+# Depth-first, a search holds at most 3 entries per pyramid level plus its 4 seeds: 512 covers any map.
 STACK_SIZE = 512
 
 

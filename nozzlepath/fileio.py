@@ -1,4 +1,4 @@
-"""Atomic output: every file nozzlepath writes appears whole or not at all."""
+"""File I/O: inputs read with one error message, outputs written whole or not at all."""
 
 from __future__ import annotations
 
@@ -8,6 +8,16 @@ import os
 import tempfile
 
 import numpy as np
+
+
+def read_input(path, what: str, error) -> bytes:
+    """The bytes of an input file, or ``error`` saying which ``what`` (e.g. "G-code file") could not be read."""
+    path = os.fspath(path)
+    try:
+        with open(path, "rb") as fh:
+            return fh.read()
+    except OSError as exc:
+        raise error(f"cannot read {what} {path}: {exc.strerror or exc}") from None
 
 
 def write_bytes_atomic(path, data: bytes) -> None:

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import GCodeError
+from .fileio import read_input
 
 #: Largest distance between an arc and its chords (mm) when G2/G3 are split into G1 segments.
 ARC_CHORD_TOL_MM = 1e-3
@@ -396,11 +397,7 @@ def parse_gcode(text: str, *, source: str = "<string>", progress: bool = False) 
 def read_gcode(path, *, progress: bool = False) -> Moves:
     """Read a G-code file (UTF-8 or ASCII) into :class:`Moves`; GCodeError if it cannot be read."""
     path = os.fspath(path)
-    try:
-        with open(path, "rb") as fh:
-            raw = fh.read()
-    except OSError as exc:
-        raise GCodeError(f"cannot read G-code file {path}: {exc.strerror}") from None
+    raw = read_input(path, "G-code file", GCodeError)
     if b"\x00" in raw[:65536]:
         raise GCodeError(f"{path} is not a text G-code file (binary G-code is not supported)")
     return parse_gcode(raw.decode("utf-8", errors="replace"), source=path, progress=progress)

@@ -22,6 +22,7 @@ from dataclasses import dataclass, fields
 
 from .checks import number, parse_pair
 from .errors import NozzleError
+from .fileio import read_input
 
 # Footprints are closed; distances are compared in squared grid units with this slack so that
 # samples exactly on a rim (3-4-5 offsets, whole-multiple radii) are in on every code path.
@@ -179,11 +180,7 @@ def nozzle_from_mapping(values: dict, base: Nozzle | None = None) -> Nozzle:
 def load_nozzle(path) -> Nozzle:
     """Read a nozzle from a TOML or JSON file with the fields of ``FIELD_NAMES``."""
     path = os.fspath(path)
-    try:
-        with open(path, "rb") as fh:
-            raw = fh.read()
-    except OSError as exc:
-        raise NozzleError(f"cannot read nozzle file {path}: {exc.strerror}") from None
+    raw = read_input(path, "nozzle file", NozzleError)
     try:
         if path.lower().endswith(".toml"):
             import tomllib

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 from ..errors import ParameterError
-from ..fileio import write_json_atomic
+from ..fileio import read_input, save_figure_atomic, write_json_atomic, write_text_atomic
 from ..toolpath import EXTRUSION_MODELS, PATTERNS, ExtrusionParams, MachineParams, PlanParams
 from .common import (
     EXIT_OK,
@@ -94,11 +94,11 @@ def _schedule(text):
 def _read_text(path, flag):
     if path is None:
         return None
+    raw = read_input(path, f"{flag} file", ParameterError)
     try:
-        with open(path, encoding="utf-8") as fh:
-            return fh.read()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ParameterError(f"{flag}: cannot read {path}: {getattr(exc, 'strerror', None) or exc}") from None
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ParameterError(f"{flag}: cannot read {path}: {exc}") from None
 
 
 # Parameter field -> the flag that sets it, so a refusal names what the user typed.
@@ -163,7 +163,6 @@ def run(args) -> int:
         from ..plot_plan import plot_plan
 
         fig = plot_plan(toolpath, zmap)
-    from ..fileio import save_figure_atomic, write_text_atomic
 
     write_text_atomic(args.output, text)
     if args.json:

@@ -18,11 +18,11 @@ import time
 import numpy as np
 
 from nozzlepath import Nozzle, ZMap, nl_surface
-from nozzlepath.gcode import gcode_text
-from nozzlepath.planner import plan
-from nozzlepath.toolpath import PlanParams
+from nozzlepath.gcode.write import gcode_text
+from nozzlepath.paths.planner import plan
+from nozzlepath.paths.toolpath import PlanParams
 
-SHARED = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "surfaces")
+SHARED = os.path.join(os.path.dirname(__file__), "..", "examples")
 
 
 def dome(n: int, h: float, radius_mm: float = 60.0) -> np.ndarray:

@@ -26,12 +26,12 @@ if ROOT not in sys.path:
 
 import numpy as np  # noqa: E402
 
-from nozzlepath.bead import bead_area_mm2  # noqa: E402
-from nozzlepath.gcode_read import read_gcode  # noqa: E402
-from nozzlepath.simulate import SimulationParams, beads_from_moves, rasterise, simulate  # noqa: E402
-from nozzlepath.zmap import load_zmap  # noqa: E402
+from nozzlepath.gcode.read import read_gcode  # noqa: E402
+from nozzlepath.paths.bead import bead_area_mm2  # noqa: E402
+from nozzlepath.sim.simulate import SimulationParams, beads_from_moves, rasterise, simulate  # noqa: E402
+from nozzlepath.surface.zmap import load_zmap  # noqa: E402
 
-SURFACE = os.path.join(ROOT, "..", "shared", "surfaces", "dome.npy")
+SURFACE = os.path.join(ROOT, "examples", "dome.npy")
 
 
 def raster_gcode(zmap, n_moves: int, spacing_mm: float = 0.45) -> str:

@@ -19,14 +19,14 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
-from nozzlepath.cspace import nl_surface  # noqa: E402
-from nozzlepath.nozzle import Nozzle  # noqa: E402
-from nozzlepath.zmap import load_zmap  # noqa: E402
+from nozzlepath.cspace.nlsurface import nl_surface  # noqa: E402
+from nozzlepath.cspace.nozzle import Nozzle  # noqa: E402
+from nozzlepath.surface.zmap import load_zmap  # noqa: E402
 from optim.geometry import measure_bands, perimeter_geometry, surface_derivatives  # noqa: E402
 from optim.model import TuneModel  # noqa: E402
 from optim.tune import TuneParams, default_bead_height_mm, model_data, tune  # noqa: E402
 
-SHARED = os.path.join(ROOT, "..", "shared", "surfaces")
+SHARED = os.path.join(ROOT, "examples")
 
 
 def best_of(repeat, func):

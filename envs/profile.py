@@ -1,11 +1,11 @@
 """The NL-surface along one pass segment, sampled once, and the per-step numba kernels over it.
 
-A segment of a pass (``nozzlepath.planner.pass_segments``) is sampled at n equally spaced feed
+A segment of a pass (``nozzlepath.paths.raster.pass_segments``) is sampled at n equally spaced feed
 distances s_k = k * spacing from its start (s = 0) to its end (s = length), at most
 ``max_spacing_mm`` apart (half a grid spacing by default, the planner's sampling of a line
 check), with heights from ``NLSurface.height_at`` (the NL-point height). NL-points themselves
 lie anywhere on the segment, their heights from the planner's own point kernel
-(``nozzlepath.nlfield.height``, the same function); the deviation of an NL-line is measured
+(``nozzlepath.cspace.field.height``, the same function); the deviation of an NL-line is measured
 against every sample strictly between its ends, so a step costs one height evaluation and a
 loop over the samples under the line, and no sampling of the NL-surface (or, on request, the
 planner's own line check, :func:`nl_line_deviation`).
@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from nozzlepath import nlfield
+from nozzlepath.cspace import field as nlfield
 from nozzlepath.errors import NozzlePathError
 
 GREEDY_BISECTIONS = 12  # the greedy line search's end is refined to 2^-12 of a sample gap
@@ -66,7 +66,7 @@ def segment_profile(nls, frame, v_mm: float, u_start_mm: float, u_end_mm: float,
     Parameters
     ----------
     nls : nozzlepath.cspace.NLSurface
-    frame : nozzlepath.planner.RasterFrame
+    frame : nozzlepath.paths.raster.RasterFrame
     v_mm, u_start_mm, u_end_mm : float, mm
         The pass and the ends of the segment (u_end > u_start).
     max_spacing_mm : float, mm
@@ -135,7 +135,7 @@ def advance(s0, request_mm, step_min_mm, length_mm):
     """Where a step asked to advance ``request_mm`` from s0 ends: the planner's rule for a step's end.
 
     The advance is at least ``step_min_mm``; an end closer than ``step_min_mm`` to the segment's
-    end snaps to it (``nozzlepath.planner._march``).
+    end snaps to it (``nozzlepath.paths.planner._march``).
     """
     s1 = s0 + max(request_mm, step_min_mm)
     if length_mm - s1 < step_min_mm:

@@ -11,13 +11,14 @@ import numpy as np
 from gymnasium import spaces
 
 from nozzlepath.checks import number
-from nozzlepath.cspace import nl_surface
+from nozzlepath.cspace.field import SAMPLE_CELLS
+from nozzlepath.cspace.nlsurface import nl_surface
+from nozzlepath.cspace.nozzle import Nozzle
 from nozzlepath.errors import NozzlePathError, ParameterError
-from nozzlepath.nlfield import SAMPLE_CELLS
-from nozzlepath.nozzle import Nozzle
-from nozzlepath.planner import MIN_STEP_CELLS, pass_segments, raster_frame, step_rule
-from nozzlepath.toolpath import PlanParams
-from nozzlepath.zmap import ZMap
+from nozzlepath.paths.planner import MIN_STEP_CELLS, step_rule
+from nozzlepath.paths.raster import pass_segments, raster_frame
+from nozzlepath.paths.toolpath import PlanParams
+from nozzlepath.surface.zmap import ZMap
 
 from .profile import (
     advance,
@@ -60,7 +61,7 @@ class StepLengthEnv(gym.Env):
 
     ## Description
 
-    The planner (``nozzlepath.planner``) covers a design surface with parallel passes in the
+    The planner (``nozzlepath.paths.planner``) covers a design surface with parallel passes in the
     feed direction (raster angle ``angle_deg``); along a pass it emits NL-points on the
     NL-surface (the nozzle's C-space, ``nozzlepath.cspace``) and joins them with straight
     NL-lines. The paper picks each step as lambda = min(lambda_max, 2 sqrt(2 tol R_f)) from a
@@ -286,7 +287,7 @@ class StepLengthEnv(gym.Env):
     def _next_segment(self) -> bool:
         """Move to the next segment (of this pass or the next ones); False when the episode is over.
 
-        Passes as ``nozzlepath.planner.plan`` lays them: v = 0 at the part's edge, then
+        Passes as ``nozzlepath.paths.planner.plan`` lays them: v = 0 at the part's edge, then
         v += min(w min cos(alpha_p), pick cap), the last pass at v_max.
         """
         while True:

@@ -23,7 +23,7 @@ import numpy as np
 
 from nozzlepath.checks import number
 from nozzlepath.errors import ParameterError
-from nozzlepath.zmap import ZMap
+from nozzlepath.surface.zmap import ZMap
 
 FEATURE_KINDS = ("bump", "wave", "ridge")
 

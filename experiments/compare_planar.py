@@ -3,10 +3,10 @@
     python experiments/compare_planar.py SURFACE.npy [SURFACE.npy ...] [--out experiments/results]
 
 For each Z-map: write it as a watertight solid STL (surface on top, flat bottom ``--base`` mm below its
-lowest point, vertical walls; :mod:`nozzlepath.stl`), slice it with PrusaSlicer at each ``--layers``
+lowest point, vertical walls; :mod:`nozzlepath.surface.stl`), slice it with PrusaSlicer at each ``--layers``
 height (first layer the same height, everything else PrusaSlicer's defaults, centred at 100,100),
 plan it with ``nozzlepath plan`` (its defaults, then the "levers" settings below at each ``--angles``
-feed direction), and simulate every G-code file on the design's grid with :func:`nozzlepath.simulate`.
+feed direction), and simulate every G-code file on the design's grid with :func:`nozzlepath.sim.simulate`.
 Writes ``compare_planar.csv`` (one row per method), ``compare_planar.md`` (the table, the alignment
 check and the versions), ``compare_planar_<surface>.png`` (the error maps side by side) and
 ``compare_planar.cmd`` (the command) under ``--out``.
@@ -54,11 +54,11 @@ import numpy as np  # noqa: E402
 
 import nozzlepath  # noqa: E402
 from nozzlepath.fileio import write_text_atomic  # noqa: E402
-from nozzlepath.gcode_read import read_gcode  # noqa: E402
-from nozzlepath.plot_simulate import plot_error_maps  # noqa: E402
-from nozzlepath.simulate import SimulationParams, simulate  # noqa: E402
-from nozzlepath.stl import write_zmap_stl  # noqa: E402
-from nozzlepath.zmap import ZMap, load_zmap  # noqa: E402
+from nozzlepath.gcode.read import read_gcode  # noqa: E402
+from nozzlepath.plot.simulate import plot_error_maps  # noqa: E402
+from nozzlepath.sim.simulate import SimulationParams, simulate  # noqa: E402
+from nozzlepath.surface.stl import write_zmap_stl  # noqa: E402
+from nozzlepath.surface.zmap import ZMap, load_zmap  # noqa: E402
 
 LEVERS = ("--width", "0.34", "--extrusion", "bead", "--bead-height", "0.1")
 TUNER = ("--scallop", "0.03", "--angle", "auto", "--min-spacing", "0.1")

@@ -15,10 +15,10 @@ agents trained with (their configs' ``env_kwargs``, which must agree; the defaul
 
 Surfaces: random ones from ``SurfaceSpec()`` drawn with the seeds of ``--seeds`` (training draws
 from the streams of seeds 0.. and 10000.., so these are other surfaces), and the shared test
-surfaces (``../shared/surfaces``). Metrics per (surface, policy): NL-points, maximum and RMS
+surfaces (shipped in ``examples/``). Metrics per (surface, policy): NL-points, maximum and RMS
 deviation of the NL-lines (mm; the RMS over lines of each line's largest deviation), the share
 of lines over tol, the same maximum and share re-measured with the planner's exact line check
-(``nozzlepath.planner.line_deviation``, bisected between samples), and the episode return.
+(``nozzlepath.paths.planner.line_deviation``, bisected between samples), and the episode return.
 Writes ``step_length_eval.csv`` (one row per surface and policy, plus a row per policy and
 surface set with the totals), ``step_length_pareto.png`` and ``step_length_eval.cmd`` (the
 command line) into ``--out``.
@@ -53,12 +53,12 @@ from train_step_length import env_kwargs_from_config, resolved_env_kwargs  # noq
 
 from envs.step_length import StepLengthEnv  # noqa: E402
 from nozzlepath.fileio import save_figure_atomic, write_text_atomic  # noqa: E402
-from nozzlepath.planner import line_deviation  # noqa: E402
-from nozzlepath.zmap import load_zmap  # noqa: E402
+from nozzlepath.paths.planner import line_deviation  # noqa: E402
+from nozzlepath.surface.zmap import load_zmap  # noqa: E402
 
 ALGOS = {"ppo": PPO, "dqn": DQN}
 X_TICKS = (0.8, 1.0, 1.5, 2.0, 3.0, 5.0, 8.0)
-SHARED_DIR = os.path.join(ROOT, "..", "shared", "surfaces")
+SHARED_DIR = os.path.join(ROOT, "examples")
 FIELDS = ["set", "surface", "policy", "n_points", "n_lines", "max_dev_mm", "rms_dev_mm", "share_over_tol",
           "max_dev_planner_mm", "share_over_tol_planner", "return", "points_vs_greedy"]
 

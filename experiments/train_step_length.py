@@ -46,8 +46,8 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv  # noqa:
 import envs  # noqa: E402  (registers the environments)
 from envs.step_length import StepLengthEnv  # noqa: E402
 from envs.surfaces import SurfaceSpec  # noqa: E402
+from nozzlepath.cspace.nozzle import Nozzle  # noqa: E402
 from nozzlepath.fileio import write_bytes_atomic, write_text_atomic  # noqa: E402
-from nozzlepath.nozzle import Nozzle  # noqa: E402
 
 ALGOS = {"ppo": PPO, "dqn": DQN}
 DEFAULT_ENV_ID = {"ppo": "nozzlepath/StepLength-v0", "dqn": "nozzlepath/StepLength-v0"}

@@ -4,7 +4,7 @@
 
 For each surface (default: the shared dome, wave and saddle) both sides must meet the same
 tolerances, measured on the real output (:func:`optim.verify.evaluate`: plan with
-``nozzlepath.planner.plan``, write the G-code, read it back, simulate it): the planner's largest
+``nozzlepath.paths.planner.plan``, write the G-code, read it back, simulate it): the planner's largest
 deviation <= ``--tol``, the simulated scallop (``interior.scallop_mm``) <= ``--scallop``, and no
 step shorter than feed / ``--max-segments-per-s`` (a run's last step excepted). The cost of a setting
 is the tuner's objective measured on the real toolpath: NL-points + ``--pass-weight`` * raster lines.
@@ -47,16 +47,16 @@ import cvxpy  # noqa: E402
 import numpy as np  # noqa: E402
 
 import nozzlepath  # noqa: E402
-from nozzlepath.cspace import nl_surface  # noqa: E402
+from nozzlepath.cspace.nlsurface import nl_surface  # noqa: E402
+from nozzlepath.cspace.nozzle import Nozzle  # noqa: E402
 from nozzlepath.fileio import write_text_atomic  # noqa: E402
-from nozzlepath.nozzle import Nozzle  # noqa: E402
-from nozzlepath.toolpath import PlanParams  # noqa: E402
-from nozzlepath.zmap import ZMap, load_zmap  # noqa: E402
+from nozzlepath.paths.toolpath import PlanParams  # noqa: E402
+from nozzlepath.surface.zmap import ZMap, load_zmap  # noqa: E402
 from optim.model import min_step_mm  # noqa: E402
 from optim.tune import TuneParams, tune  # noqa: E402
 from optim.verify import evaluate, resimulated, tolerance_checks  # noqa: E402
 
-SHARED = os.path.join(ROOT, "..", "shared", "surfaces")
+SHARED = os.path.join(ROOT, "examples")
 
 
 def _csv(rows, keys) -> str:

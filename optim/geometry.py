@@ -30,9 +30,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from nozzlepath.cspace import NLSurface, bilinear
+from nozzlepath.cspace.nlsurface import NLSurface, bilinear
 from nozzlepath.errors import ParameterError
-from nozzlepath.planner import RasterFrame, perimeter_loops, raster_frame
+from nozzlepath.paths.raster import RasterFrame, perimeter_loops, raster_frame
 
 #: Sample lines per band are at most this far apart across the passes, in grid spacings.
 LINE_SPACING_NODES = 2.0
@@ -116,7 +116,7 @@ def sample_lines(deriv: SurfaceDerivatives, frame: RasterFrame, v_mm, u_max_mm: 
     ----------
     deriv : SurfaceDerivatives
     frame : RasterFrame
-        From ``nozzlepath.planner.raster_frame``: the part spans u in [0, u_max], v in [0, v_max].
+        From ``nozzlepath.paths.raster.raster_frame``: the part spans u in [0, u_max], v in [0, v_max].
     v_mm : (n_lines,) float, mm
         Pick coordinates of the lines (0 = the first pass).
     u_max_mm : float, mm
@@ -389,7 +389,7 @@ class PerimeterGeometry:
 
 
 def perimeter_geometry(nls: NLSurface) -> PerimeterGeometry:
-    """Arc lengths of the NL-surface along the planner's perimeter loops (``nozzlepath.planner.perimeter_loops``)."""
+    """Arc lengths of the NL-surface along the perimeter loops (``nozzlepath.paths.raster.perimeter_loops``)."""
     h = nls.zmap.spacing_mm
     arcs = []
     loops = perimeter_loops(nls.zmap)

@@ -17,8 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from nozzlepath.planner import MIN_STEP_CELLS, raster_frame
-from nozzlepath.toolpath import PlanParams
+from nozzlepath.paths.planner import MIN_STEP_CELLS
+from nozzlepath.paths.raster import raster_frame
+from nozzlepath.paths.toolpath import PlanParams
 
 from .geometry import PerimeterGeometry, SurfaceDerivatives, sample_lines, step_curvature
 from .model import chord_step_mm

@@ -17,12 +17,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from nozzlepath.bead import bead_height_mm
 from nozzlepath.checks import number
-from nozzlepath.cspace import NLSurface
+from nozzlepath.cspace.nlsurface import NLSurface
 from nozzlepath.errors import ParameterError
-from nozzlepath.extrusion import filament_per_mm
-from nozzlepath.toolpath import ExtrusionParams, MachineParams, PlanParams
+from nozzlepath.paths.bead import bead_height_mm
+from nozzlepath.paths.extrusion import filament_per_mm
+from nozzlepath.paths.toolpath import ExtrusionParams, MachineParams, PlanParams
 
 from .geometry import BandGeometry, PerimeterGeometry, measure_bands, perimeter_geometry, surface_derivatives
 from .model import CONSTRAINT_GROUPS, InfeasibleError, ModelData, ModelSolution, TuneModel, min_step_mm
@@ -443,10 +443,10 @@ def run(args) -> int:
     """The CLI's work: exit 0, or raise (``run_guarded`` maps errors to exit 2 and 3)."""
     from nozzlepath.cli.common import EXIT_OK, nozzle_from_args, surface_from_args
     from nozzlepath.cli.paths import require_suffix
-    from nozzlepath.cspace import nl_surface
+    from nozzlepath.cspace.nlsurface import nl_surface
+    from nozzlepath.cspace.printability import check_printability
     from nozzlepath.errors import UnprintableError
     from nozzlepath.fileio import write_json_atomic
-    from nozzlepath.printability import check_printability
 
     params = params_from_args(args)
     require_suffix(args.json, ".json", "--json")

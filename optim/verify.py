@@ -1,7 +1,7 @@
 """Verified, not assumed: run the real planner with the tuner's choice and measure what it gives.
 
-:func:`evaluate` plans with ``nozzlepath.planner.plan``, writes the G-code with the one G-code writer,
-reads it back with ``nozzlepath.gcode_read`` and prints it with ``nozzlepath.simulate``: the counts,
+:func:`evaluate` plans with ``nozzlepath.paths.planner.plan``, writes the G-code with the one G-code writer,
+reads it back with ``nozzlepath.gcode.read`` and prints it with ``nozzlepath.sim.simulate``: the counts,
 the planner's largest deviation from the NL-surface, the simulated scallop (the simulator's
 ``interior.scallop_mm``: the median peak-to-valley of H - S over about two bead widths, 1 mm in from
 the part's edge) and the steps shorter than the segment-rate limit. :func:`verify` compares that
@@ -14,8 +14,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from nozzlepath.cspace import NLSurface
-from nozzlepath.toolpath import MachineParams, PlanParams, Toolpath
+from nozzlepath.cspace.nlsurface import NLSurface
+from nozzlepath.paths.toolpath import MachineParams, PlanParams, Toolpath
 
 from .model import min_step_mm
 
@@ -67,8 +67,8 @@ def short_steps(toolpath: Toolpath, min_step: float) -> tuple[int, float]:
 
 def _interior_metrics(gcode: str, zmap, width_mm: float, nozzle, machine: MachineParams) -> dict:
     """The simulator's interior metrics of ``gcode`` printed over ``zmap`` with beads ``width_mm`` wide."""
-    from nozzlepath.gcode_read import parse_gcode
-    from nozzlepath.simulate import SimulationParams, simulate
+    from nozzlepath.gcode.read import parse_gcode
+    from nozzlepath.sim.simulate import SimulationParams, simulate
 
     sim_params = SimulationParams(offset_mm=machine.offset_mm, z_offset_mm=machine.z_offset_mm,
                                   bead_width_mm=width_mm, filament_diameter_mm=nozzle.filament_diameter_mm)
@@ -78,8 +78,8 @@ def _interior_metrics(gcode: str, zmap, width_mm: float, nozzle, machine: Machin
 def evaluate(nls: NLSurface, plan_params: PlanParams, machine: MachineParams, *, min_step: float,
              progress: bool = False) -> Measured:
     """Plan, write, read back and simulate; the measured counts, deviation and scallop."""
-    from nozzlepath.gcode import gcode_text
-    from nozzlepath.planner import plan
+    from nozzlepath.gcode.write import gcode_text
+    from nozzlepath.paths.planner import plan
 
     tp = plan(nls, None, plan_params, progress=progress)
     text = gcode_text(tp, machine)

@@ -3,14 +3,12 @@ import os
 import numpy as np
 import pytest
 
-SHARED = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "surfaces")
+# The shared test surfaces (dome, saddle, wave, peaks: 401 x 401 at 0.1 mm) ship in examples/.
+EXAMPLES = os.path.join(os.path.dirname(__file__), "..", "examples")
 
 
 def shared_surface(name: str) -> np.ndarray:
-    path = os.path.join(SHARED, f"{name}.npy")
-    if not os.path.exists(path):
-        pytest.skip(f"shared surface {path} not present")
-    return np.load(path)
+    return np.load(os.path.join(EXAMPLES, f"{name}.npy"))
 
 
 @pytest.fixture

@@ -2,12 +2,12 @@ import doctest
 
 import pytest
 
-import nozzlepath.bead
 import nozzlepath.checks
-import nozzlepath.extrusion
-import nozzlepath.simulate
+import nozzlepath.paths.bead
+import nozzlepath.paths.extrusion
+import nozzlepath.sim.simulate
 
-MODULES = [nozzlepath.bead, nozzlepath.checks, nozzlepath.extrusion, nozzlepath.simulate]
+MODULES = [nozzlepath.paths.bead, nozzlepath.checks, nozzlepath.paths.extrusion, nozzlepath.sim.simulate]
 
 
 @pytest.mark.parametrize("module", MODULES, ids=lambda m: m.__name__)

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from ..cspace import nl_surface
+from ..cspace.nlsurface import nl_surface
+from ..cspace.printability import DEFAULT_TOL_MM, check_printability, validate_tol
 from ..fileio import write_json_atomic
-from ..printability import DEFAULT_TOL_MM, check_printability, validate_tol
 from .common import EXIT_OK, EXIT_UNPRINTABLE, add_nozzle_args, add_surface_args, nozzle_from_args, surface_from_args
 from .paths import require_suffix
 
@@ -35,7 +35,7 @@ def run(args) -> int:
     if args.json:
         write_json_atomic(args.json, report.to_dict())
     if args.plot:
-        from ..plot_check import plot_gap
+        from ..plot.check import plot_gap
 
         plot_gap(nls, report, args.plot)
     return EXIT_OK if report.printable else EXIT_UNPRINTABLE

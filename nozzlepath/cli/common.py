@@ -7,9 +7,9 @@ import math
 import sys
 
 from ..checks import parse_pair
+from ..cspace.nozzle import Nozzle, load_nozzle, nozzle_from_mapping
 from ..errors import NozzlePathError, ParameterError, UnprintableError
-from ..nozzle import Nozzle, load_nozzle, nozzle_from_mapping
-from ..zmap import load_zmap
+from ..surface.zmap import load_zmap
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_UNPRINTABLE = 0, 2, 3
 

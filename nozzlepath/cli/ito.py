@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from ..cspace import nl_surface
+from ..cspace.nlsurface import nl_surface
 from ..fileio import write_npy_atomic
 from .common import add_nozzle_args, add_surface_args, nozzle_from_args, surface_from_args
 from .paths import require_suffix

@@ -6,7 +6,7 @@ import sys
 
 from ..errors import ParameterError
 from ..fileio import read_input, save_figure_atomic, write_json_atomic, write_text_atomic
-from ..toolpath import EXTRUSION_MODELS, PATTERNS, ExtrusionParams, MachineParams, PlanParams
+from ..paths.toolpath import EXTRUSION_MODELS, PATTERNS, ExtrusionParams, MachineParams, PlanParams
 from .common import (
     EXIT_OK,
     add_nozzle_args,
@@ -142,8 +142,8 @@ def _params(args):
 
 
 def run(args) -> int:
-    from ..gcode import gcode_text
-    from ..planner import plan
+    from ..gcode.write import gcode_text
+    from ..paths.planner import plan
 
     plan_params, extrusion, machine = params_from_args(args)
     require_suffix(args.output, ".gcode", "-o/--output")
@@ -160,7 +160,7 @@ def run(args) -> int:
     require_finite_report(report, "--feed, --travel-feed, --retract, --clearance")
     fig = None
     if args.plot:
-        from ..plot_plan import plot_plan
+        from ..plot.plan import plot_plan
 
         fig = plot_plan(toolpath, zmap)
 

@@ -6,9 +6,9 @@ import os
 import sys
 
 from ..fileio import save_figure_atomic, write_json_atomic, write_npy_atomic
-from ..gcode_read import read_gcode
-from ..simulate import DEFAULT_BEAD_WIDTH_MM, INTERIOR_MARGIN_MM, SimulationParams, simulate
-from ..zmap import load_zmap
+from ..gcode.read import read_gcode
+from ..sim.simulate import DEFAULT_BEAD_WIDTH_MM, INTERIOR_MARGIN_MM, SimulationParams, simulate
+from ..surface.zmap import load_zmap
 from .common import EXIT_OK, parse_xy, require_finite_report
 from .paths import require_suffix
 
@@ -84,7 +84,7 @@ def run(args) -> int:
               "node (0,0)) and --spacing", file=sys.stderr)
     fig = None
     if args.plot:  # drawn before any file is written
-        from ..plot_simulate import simulation_figure
+        from ..plot.simulate import simulation_figure
 
         fig = simulation_figure(zmap, result, title=os.path.basename(args.gcode))
     if args.json:

@@ -19,8 +19,8 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
 
 from nozzlepath.fileio import write_npy_atomic  # noqa: E402
-from nozzlepath.stl import write_zmap_stl  # noqa: E402
-from nozzlepath.zmap import ZMap  # noqa: E402
+from nozzlepath.surface.stl import write_zmap_stl  # noqa: E402
+from nozzlepath.surface.zmap import ZMap  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 

@@ -1,0 +1,206 @@
+"""Point kernels over the NL-surface for the planner and travel: height, material, line deviation (numba).
+
+Each kernel takes a *field* tuple ``(z_nl, z, pyr, offs, shapes, kp, geo, scratch)`` made by
+:func:`field`: the grid ITO, the design samples, the exact C-space search structure of
+:mod:`nozzlepath.cspace`, ``geo = (x0, y0, h, ox, oy, cos, sin)`` (grid origin and spacing,
+raster-frame origin and direction) and the search's scratch space. Single-point calls cost
+about a microsecond, so the planner (and the Gymnasium env) can evaluate the paper's rule
+point by point.
+
+Heights are ``NLSurface.height_at``: max of the bilinear grid ITO and the exact C-space of the
+samples. Between samples a check along a line bounds the exact C-space by its supremum over
+each gap (the pyramid's segment search), which holds across its ripples and jumps too.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from ._pyramid import STACK_SIZE, kernel_params, search_point, search_segment
+from .nlsurface import NLSurface
+
+# A line is sampled at most this many grid spacings apart (the issue: at most h/2).
+SAMPLE_CELLS = 0.5
+# Gaps between samples are bisected while a gouge above the threshold is not ruled out, down to
+# this many grid spacings.
+REFINE_CELLS = 1.0 / 1024.0
+_EDGE_EPS = 1e-9
+
+
+def field(nls: NLSurface, origin_mm=(0.0, 0.0), angle_deg: float = 0.0) -> tuple:
+    """The kernels' view of ``nls`` with a raster frame at ``origin_mm`` pointing ``angle_deg`` from +x."""
+    zm = nls.zmap
+    a = math.radians(angle_deg)
+    geo = np.array((zm.origin_mm[0], zm.origin_mm[1], zm.spacing_mm, origin_mm[0], origin_mm[1],
+                    math.cos(a), math.sin(a)))
+    # The exact search's scratch space, shared by every call (these kernels run serially).
+    scratch = (np.empty((3, STACK_SIZE), np.int64), np.empty(STACK_SIZE, np.float64))
+    return (nls.z_nl, zm.z, *nls.pyramids, kernel_params(nls.nozzle, zm.spacing_mm), geo, scratch)
+
+
+@numba.njit(cache=True)
+def bilinear1(grid, gi, gj):
+    """Bilinear value of ``grid`` at fractional (row, col); NaN outside or next to a NaN node (as cspace.bilinear)."""
+    ny, nx = grid.shape
+    if gi < -_EDGE_EPS or gi > ny - 1 + _EDGE_EPS or gj < -_EDGE_EPS or gj > nx - 1 + _EDGE_EPS:
+        return np.nan
+    gi = min(max(gi, 0.0), ny - 1.0)
+    gj = min(max(gj, 0.0), nx - 1.0)
+    i0 = min(int(math.floor(gi)), ny - 2)
+    j0 = min(int(math.floor(gj)), nx - 2)
+    fi = gi - i0
+    fj = gj - j0
+    return (grid[i0, j0] * (1 - fi) * (1 - fj) + grid[i0, j0 + 1] * (1 - fi) * fj
+            + grid[i0 + 1, j0] * fi * (1 - fj) + grid[i0 + 1, j0 + 1] * fi * fj)
+
+
+@numba.njit(cache=True)
+def height(fld, x, y):
+    """NL-point height (mm) at (x, y) mm: max(bilinear grid ITO, exact C-space); NaN if nothing in reach."""
+    z_nl, _, pyr, offs, shapes, kp, geo, scratch = fld
+    gi = (y - geo[1]) / geo[2]
+    gj = (x - geo[0]) / geo[2]
+    seed = bilinear1(z_nl, gi, gj)
+    if not seed == seed:
+        seed = -np.inf
+    best = search_point(pyr, offs, shapes, gi, gj, seed, kp, scratch[0], scratch[1])
+    if best == -np.inf:
+        return np.nan
+    return best
+
+
+@numba.njit(cache=True)
+def in_material(fld, x, y):
+    """True where the design surface's bilinear interpolation exists (its cell's four nodes hold material)."""
+    geo = fld[6]
+    s = bilinear1(fld[1], (y - geo[1]) / geo[2], (x - geo[0]) / geo[2])
+    return s == s
+
+
+@numba.njit(cache=True)
+def frame_xy(fld, u, v):
+    """Raster-frame (u along the feed, v along the pick) to XY, mm."""
+    geo = fld[6]
+    return geo[3] + u * geo[5] - v * geo[6], geo[4] + u * geo[6] + v * geo[5]
+
+
+@numba.njit(cache=True)
+def _refine_gouge(fld, x0, y0, z0, dx, dy, dz, ta, tb, best, stop, min_len, length):
+    """Largest gouge on [ta, tb] (fractions of the line) as far as it can beat max(best, stop).
+
+    A piece is settled when the exact supremum of the C-space over it (``pyramid.search_segment``,
+    true across jumps) minus the line's lowest point cannot beat ``max(best, stop)``; otherwise it
+    is bisected, down to ``min_len`` mm, where the bound itself is taken (never under-reported).
+    """
+    z_nl, _, pyr, offs, shapes, kp, geo, scratch = fld
+    h = geo[2]
+    st_a = np.empty(64)
+    st_b = np.empty(64)
+    st_a[0], st_b[0] = ta, tb
+    sp = 1
+    while sp > 0:
+        sp -= 1
+        a, b = st_a[sp], st_b[sp]
+        low = z0 + (a if dz >= 0.0 else b) * dz
+        seed = low + max(best, stop)
+        sup = search_segment(pyr, offs, shapes, (y0 + a * dy - geo[1]) / h, (x0 + a * dx - geo[0]) / h,
+                              (y0 + b * dy - geo[1]) / h, (x0 + b * dx - geo[0]) / h, seed, kp)
+        if sup <= seed:
+            continue
+        if (b - a) * length < min_len or sp > 60:
+            best = max(best, sup - low)
+            continue
+        m = 0.5 * (a + b)
+        best = max(best, height(fld, x0 + m * dx, y0 + m * dy) - (z0 + m * dz))
+        st_a[sp], st_b[sp] = a, m
+        st_a[sp + 1], st_b[sp + 1] = m, b
+        sp += 2
+    return best
+
+
+@numba.njit(cache=True)
+def _bilinear_critical(z_nl, gi0, gj0, dgi, dgj, dz_t, ta, tb):
+    """Where on [ta, tb] (one grid cell) bilinear(z_nl) - line has its interior extremum; -1 if none.
+
+    Along a line the bilinear patch is a quadratic in t: its t^2 coefficient is the cell's twist
+    times dgi * dgj; ``dz_t`` is the line's dz per unit t.
+    """
+    ny, nx = z_nl.shape
+    tm = 0.5 * (ta + tb)
+    gi = min(max(gi0 + tm * dgi, 0.0), ny - 1.0)
+    gj = min(max(gj0 + tm * dgj, 0.0), nx - 1.0)
+    i0 = min(int(math.floor(gi)), ny - 2)
+    j0 = min(int(math.floor(gj)), nx - 2)
+    c00, c01, c10, c11 = z_nl[i0, j0], z_nl[i0, j0 + 1], z_nl[i0 + 1, j0], z_nl[i0 + 1, j0 + 1]
+    twist = c00 - c01 - c10 + c11
+    q = twist * dgi * dgj
+    if q == 0.0 or not q == q:
+        return -1.0
+    fi = gi0 + ta * dgi - i0
+    fj = gj0 + ta * dgj - j0
+    slope = ((c10 - c00) * (1 - fj) + (c11 - c01) * fj) * dgi + ((c01 - c00) * (1 - fi) + (c11 - c10) * fi) * dgj
+    s = -(slope - dz_t) / (2.0 * q)
+    if 0.0 < s < tb - ta:
+        return ta + s
+    return -1.0
+
+
+@numba.njit(cache=True)
+def line_dev(fld, x0, y0, z0, x1, y1, z1, stop):
+    """(gouge, float) in mm of the straight line p0 -> p1 against the NL-surface (both >= 0).
+
+    The NL-surface (``height``) is evaluated at samples at most ``SAMPLE_CELLS`` grid spacings
+    apart, at every crossing of a grid line and at each cell's interior extremum of the bilinear
+    part against the line, so the bilinear part is followed exactly (it is a quadratic in each
+    cell). The exact C-space (the collision reference) can rise in ripples and jumps between
+    those points: each gap between samples is settled by its exact supremum and bisected where
+    a gouge above ``stop`` is not ruled out (:func:`_refine_gouge`). Gouges are never
+    under-reported; a float between points where the exact part takes over may be.
+    """
+    geo = fld[6]
+    h = geo[2]
+    dx = x1 - x0
+    dy = y1 - y0
+    dz = z1 - z0
+    length = math.hypot(dx, dy)
+    if length == 0.0:
+        hz = height(fld, x0, y0)
+        return max(0.0, hz - min(z0, z1)), max(0.0, max(z0, z1) - hz)
+    n = max(1, int(math.ceil(length / (SAMPLE_CELLS * h))))
+    gi0 = (y0 - geo[1]) / h
+    gj0 = (x0 - geo[0]) / h
+    dgi = dy / h
+    dgj = dx / h
+    # Candidate parameters: samples, grid-line crossings, per-cell critical points.
+    cuts = [k / n for k in range(n + 1)]
+    for g0, dg in ((gi0, dgi), (gj0, dgj)):
+        if dg != 0.0:
+            lo = min(g0, g0 + dg)
+            hi = max(g0, g0 + dg)
+            for c in range(int(math.ceil(lo)), int(math.floor(hi)) + 1):
+                t = (c - g0) / dg
+                if 0.0 < t < 1.0:
+                    cuts.append(t)
+    cuts.sort()
+    ts = [0.0]
+    for k in range(1, len(cuts)):
+        ta = cuts[k - 1]
+        tb = cuts[k]
+        if tb - ta > 1e-12:
+            tc = _bilinear_critical(fld[0], gi0, gj0, dgi, dgj, dz, ta, tb)
+            if tc > 0.0:
+                ts.append(tc)
+            ts.append(tb)
+    gouge = 0.0
+    flt = 0.0
+    for t in ts:
+        d = height(fld, x0 + t * dx, y0 + t * dy) - (z0 + t * dz)
+        gouge = max(gouge, d)
+        flt = max(flt, -d)
+    min_len = REFINE_CELLS * h
+    for k in range(n):
+        gouge = _refine_gouge(fld, x0, y0, z0, dx, dy, dz, k / n, (k + 1) / n, gouge, stop, min_len, length)
+    return gouge, flt

@@ -1,0 +1,346 @@
+"""The XY-parallel planner (paper, pseudocode after Figure 9): raster frame, step rule, passes, plan().
+
+Passes run along the feed direction u of a :class:`RasterFrame` at pick coordinates v. On each
+pass the planner starts at the edge of the part and repeats the paper's rule at every NL-point:
+
+* fit a circle through the NL-surface in the feed-forward direction (radius R_f);
+  lambda = min(lambda_max, 2 * sqrt(2 * tol * R_f)); flat: R_f = inf, lambda = lambda_max;
+* inclinations alpha_f (feed) and alpha_p (pick); u += lambda * cos(alpha_f);
+  dv = min(dv, w * cos(alpha_p)) (capped by ``PlanParams.pick_schedule_mm``);
+
+until the opposite edge; the next pass is at v + dv. Every NL-point's height is
+``NLSurface.height_at``. Beyond the paper, every NL-line is checked against the NL-surface
+(:func:`line_deviation`); where it gouges or floats by more than tol the step is shortened
+(the sagitta grows with the square of the step, so by sqrt(tol / deviation)), down to a
+quarter of the grid spacing; a line still off by more than tol at that length crosses a jump
+of the C-space (a post entering the cone's rim or the block, where the Lipschitz bound between
+samples does not hold) and is not printed: the run breaks there and a travel lifts over it.
+Runs also break where the part ends (NaN) and resume after a travel. Beyond the paper too, the
+part's boundary loops are printed first as perimeters (:func:`perimeter_loops`): raster passes
+that end on a slanted edge leave the edge between their ends uncovered.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from typing import NamedTuple
+
+import numba
+import numpy as np
+from tqdm import tqdm
+
+from ..cspace import field as nlfield
+from ..cspace.nlsurface import NLSurface, nl_surface
+from ..cspace.nozzle import Nozzle
+from ..cspace.printability import check_printability
+from ..errors import ParameterError, SurfaceError, UnprintableError
+from ..surface.zmap import ZMap
+from .extrusion import extruder_positions, filament_per_mm
+from .raster import RasterFrame, pass_segments, perimeter_loops, raster_frame
+from .toolpath import ExtrusionParams, Pass, PlanParams, Toolpath
+from .travel import approach, lift_off, travel_between
+
+# Shortest step (grid spacings) the line check shortens to before it calls a line a jump.
+MIN_STEP_CELLS = 0.25
+# Step shortening: new = old * max(SHRINK_FLOOR, SHRINK_MARGIN * sqrt(tol / deviation)).
+SHRINK_MARGIN = 0.98
+SHRINK_FLOOR = 0.25
+# Most raster lines a plan may need (a 200 mm part at 2 um spacing); more is a unit slip, not a plan.
+MAX_RASTER_LINES = 100_000
+
+
+class StepRule(NamedTuple):
+    """The paper's rule at one NL-point: step length, feed-forward radius, inclinations."""
+
+    lambda_mm: float
+    radius_mm: float
+    alpha_f_deg: float
+    alpha_p_deg: float
+
+
+@numba.njit(cache=True)
+def _circle_radius(d, z0, z1, z2):
+    """Radius of the circle through (0, z0), (d, z1), (2d, z2); inf when they are collinear."""
+    az = z1 - z0
+    bz = z2 - z0
+    cross = d * bz - az * 2.0 * d
+    if cross == 0.0 or not cross == cross:
+        return np.inf
+    a = math.hypot(d, az)
+    b = math.hypot(d, z2 - z1)
+    c = math.hypot(2.0 * d, bz)
+    return a * b * c / (2.0 * abs(cross))
+
+
+@numba.njit(cache=True)
+def _rule(fld, u, v, dirn, remaining, lam_max, tol, width):
+    """(lambda, R_f, alpha_f, alpha_p) at (u, v); radians; probes stay within ``remaining`` of the feed."""
+    h = fld[6][2]
+    d = max(min(0.5 * lam_max, 0.5 * remaining), 0.5 * h)
+    x, y = nlfield.frame_xy(fld, u, v)
+    z0 = nlfield.height(fld, x, y)
+    x1, y1 = nlfield.frame_xy(fld, u + dirn * d, v)
+    x2, y2 = nlfield.frame_xy(fld, u + 2.0 * dirn * d, v)
+    r = _circle_radius(d, z0, nlfield.height(fld, x1, y1), nlfield.height(fld, x2, y2))
+    lam = lam_max if r == np.inf else min(lam_max, 2.0 * math.sqrt(2.0 * tol * r))
+    xf, yf = nlfield.frame_xy(fld, u + dirn * lam, v)
+    zf = nlfield.height(fld, xf, yf)
+    af = math.atan2(zf - z0, lam) if zf == zf and z0 == z0 else 0.0
+    # Pick inclination: central difference over +-w/2 where both probes are on the part, else one-sided.
+    xp, yp = nlfield.frame_xy(fld, u, v + 0.5 * width)
+    xm, ym = nlfield.frame_xy(fld, u, v - 0.5 * width)
+    inp = nlfield.in_material(fld, xp, yp)
+    inm = nlfield.in_material(fld, xm, ym)
+    slope = 0.0
+    if inp and inm:
+        slope = (nlfield.height(fld, xp, yp) - nlfield.height(fld, xm, ym)) / width
+    elif inp:
+        slope = (nlfield.height(fld, xp, yp) - z0) / (0.5 * width)
+    elif inm:
+        slope = (z0 - nlfield.height(fld, xm, ym)) / (0.5 * width)
+    ap = math.atan(abs(slope)) if slope == slope else 0.0
+    return lam, r, af, ap
+
+
+def step_rule(nls: NLSurface, frame: RasterFrame, u_mm, v_mm, params: PlanParams, *,
+              direction: int = 1, remaining_mm: float = math.inf) -> StepRule:
+    """The paper's rule at frame point (u, v): lambda = min(lambda_max, 2 sqrt(2 tol R_f)), alpha_f, alpha_p.
+
+    The circle is fitted through the NL-surface at u, u + d, u + 2d along the feed
+    (d = lambda_max / 2, at most half of ``remaining_mm``, at least h / 2); alpha_f is the
+    inclination of the chord to u + lambda, alpha_p the pick slope over +-w/2 (degrees).
+    ``direction`` -1 fits backwards (zigzag's return passes).
+    """
+    if direction not in (1, -1):
+        raise ParameterError(f"direction must be 1 or -1, got {direction!r}")
+    lam, r, af, ap = _rule(frame.field(nls), float(u_mm), float(v_mm), float(direction), float(remaining_mm),
+                           params.lambda_max_mm, params.tol_mm, params.width_mm)
+    return StepRule(float(lam), float(r), math.degrees(af), math.degrees(ap))
+
+
+def line_deviation(nls: NLSurface, p0_mm, p1_mm, *, stop_mm: float = 0.0) -> tuple[float, float]:
+    """(gouge_mm, float_mm): how far the straight NL-line p0 -> p1 dips below / floats above the NL-surface.
+
+    Sampled at most h/2 apart; each gap between samples is settled by the exact supremum of the
+    C-space over it and bisected, down to h/64, wherever a gouge above ``stop_mm`` is not ruled
+    out (0: wherever it could beat the maximum found so far, the most accurate; the planner
+    passes its tol, which is faster). Never under-reports a gouge; both values are >= 0 (mm).
+    """
+    (x0, y0, z0), (x1, y1, z1) = (tuple(float(c) for c in p) for p in (p0_mm, p1_mm))
+    g, f = nlfield.line_dev(nlfield.field(nls), x0, y0, z0, x1, y1, z1, float(stop_mm))
+    return float(g), float(f)
+
+
+@numba.njit(cache=True)
+def _march(fld, u_start, length, v, dirn, lam_max, tol, width, step_min, out_s, out_z, out_brk):
+    """Walk one segment with the step rule and the line check; returns counts and extremes.
+
+    Fills ``out_s`` (distance along the feed from the start), ``out_z`` (NL height) and ``out_brk``
+    (True: the line from this point to the next is a jump, not printed). Returns
+    (n_points, min cos(alpha_p), n_splits, n_breaks, max gouge, max float) of the printed lines.
+    """
+    s = 0.0
+    x, y = nlfield.frame_xy(fld, u_start, v)
+    z = nlfield.height(fld, x, y)
+    out_s[0] = 0.0
+    out_z[0] = z
+    out_brk[0] = False
+    n = 1
+    cmin = 1.0
+    splits = 0
+    breaks = 0
+    gmax = 0.0
+    fmax = 0.0
+    while length - s > 1e-9:
+        lam, _, af, ap = _rule(fld, u_start + dirn * s, v, dirn, length - s, lam_max, tol, width)
+        cmin = min(cmin, math.cos(ap))
+        ds = max(lam * math.cos(af), step_min)
+        if length - (s + ds) < step_min:
+            ds = length - s
+        broken = False
+        while True:
+            s1 = s + ds
+            x1, y1 = nlfield.frame_xy(fld, u_start + dirn * s1, v)
+            z1 = nlfield.height(fld, x1, y1)
+            g, f = nlfield.line_dev(fld, x, y, z, x1, y1, z1, tol)
+            dev = max(g, f)
+            if dev <= tol:
+                break
+            if ds <= step_min * (1.0 + 1e-9):
+                broken = True  # still off by more than tol at the shortest step: a jump of the C-space
+                break
+            splits += 1
+            ds = max(step_min, ds * max(SHRINK_FLOOR, SHRINK_MARGIN * math.sqrt(tol / dev)))
+        out_brk[n - 1] = broken
+        if broken:
+            breaks += 1
+        else:
+            gmax = max(gmax, g)
+            fmax = max(fmax, f)
+        out_s[n] = s1
+        out_z[n] = z1
+        out_brk[n] = False
+        n += 1
+        s, x, y, z = s1, x1, y1, z1
+    return n, cmin, splits, breaks, gmax, fmax
+
+
+def _runs(points: np.ndarray, brk: np.ndarray) -> list[np.ndarray]:
+    """Split a segment's NL-points at the jump lines; runs of a single point print nothing and are dropped."""
+    cuts = np.nonzero(brk[:-1])[0] + 1
+    return [r for r in np.split(points, cuts) if r.shape[0] >= 2]
+
+
+def _check_line_count(params: PlanParams, v_max_mm: float) -> None:
+    """ParameterError when the pick spacing allowed (w, capped by the schedule) needs over MAX_RASTER_LINES lines."""
+    edges = [0.0] + [v for v, _ in params.pick_schedule_mm or () if 0.0 < v < v_max_mm] + [v_max_mm]
+    lines = sum((b - a) / min(params.width_mm, params.pick_cap_mm(a)) for a, b in zip(edges[:-1], edges[1:],
+                                                                                       strict=True))
+    if lines > MAX_RASTER_LINES:
+        by_schedule = any(params.pick_cap_mm(a) < params.width_mm for a in edges[:-1])
+        given = f"pick_schedule_mm {params.pick_schedule_mm}" if by_schedule else f"width_mm = {params.width_mm:g}"
+        raise ParameterError(f"{given} needs at least {lines:.3g} raster lines over the part's "
+                             f"{v_max_mm:g} mm; at most {MAX_RASTER_LINES} are planned (pick spacings are in mm)")
+
+
+def _resolve(surface, nozzle):
+    if isinstance(surface, NLSurface):
+        if nozzle is not None and nozzle != surface.nozzle:
+            raise ParameterError("plan() got an NLSurface and a different nozzle; pass the NLSurface alone")
+        return surface
+    if not isinstance(surface, ZMap):
+        raise ParameterError(f"plan() needs a ZMap or an NLSurface, got {type(surface).__name__}")
+    return nl_surface(surface, nozzle if nozzle is not None else Nozzle())
+
+
+class _Walker:
+    """Runs the march kernel for one planning job and keeps its counts and extremes."""
+
+    def __init__(self, nls: NLSurface, params: PlanParams):
+        self.nls, self.p = nls, params
+        self.step_min = MIN_STEP_CELLS * nls.zmap.spacing_mm
+        self.splits = self.breaks = 0
+        self.gouge = self.float = 0.0
+
+    def walk(self, fld, start: float, length: float, v: float, dirn: float):
+        """NL-points (n, 3) of one line piece, its jump flags (n,) and min cos(alpha_p)."""
+        cap = int(math.ceil(length / self.step_min)) + 3
+        out_s, out_z, out_brk = np.empty(cap), np.empty(cap), np.zeros(cap, np.bool_)
+        p = self.p
+        n, cmin, ns, nb, g, f = _march(fld, start, length, v, dirn, p.lambda_max_mm, p.tol_mm, p.width_mm,
+                                       self.step_min, out_s, out_z, out_brk)
+        self.splits, self.breaks = self.splits + ns, self.breaks + nb
+        self.gouge, self.float = max(self.gouge, g), max(self.float, f)
+        geo = fld[6]
+        u = start + dirn * out_s[:n]
+        x = geo[3] + u * geo[5] - v * geo[6]
+        y = geo[4] + u * geo[6] + v * geo[5]
+        return np.column_stack((x, y, out_z[:n])), out_brk[:n], cmin
+
+    def perimeter(self, loop: np.ndarray) -> list[np.ndarray]:
+        """Runs of NL-points along one boundary loop (each straight edge walked with the step rule)."""
+        pts, brk = [], []
+        for a, b in zip(loop[:-1], loop[1:], strict=True):
+            d = b - a
+            fld = nlfield.field(self.nls, (float(a[0]), float(a[1])), math.degrees(math.atan2(d[1], d[0])))
+            q, k, _ = self.walk(fld, 0.0, float(np.hypot(*d)), 0.0, 1.0)
+            pts.append(q[:-1])  # the next edge starts at this edge's end
+            brk.append(k[:-1])
+        pts.append(q[-1:])
+        brk.append(np.zeros(1, np.bool_))
+        return _runs(np.concatenate(pts), np.concatenate(brk))
+
+
+def plan(surface, nozzle: Nozzle | None = None, params: PlanParams | None = None, *,
+         extrusion: ExtrusionParams | None = None, progress: bool = False) -> Toolpath:
+    """Plan collision-free XY-parallel toolpaths on the NL-surface of ``surface``.
+
+    Perimeters first (``params.perimeters``: the part's boundary loops, so the edges between
+    pass ends are covered), then the raster passes, joined by collision-free travels.
+
+    Parameters
+    ----------
+    surface : ZMap or NLSurface
+        The design surface (its NL-surface is computed for ``nozzle``), or an NL-surface already made.
+    nozzle : Nozzle, optional
+        Default ``Nozzle()``; with an NLSurface it must be None or the surface's own.
+    params : PlanParams, optional
+    extrusion : ExtrusionParams, optional
+        E per mm of NL-line (paper eq. 2 by default).
+    progress : bool
+        Show a tqdm bar on stderr (only when stderr is a terminal).
+
+    Returns
+    -------
+    Toolpath
+
+    Raises
+    ------
+    UnprintableError
+        The nozzle cannot reach the surface within ``params.reach_tolerance_mm`` and ``allow_unprintable``
+        is False;
+        carries the :class:`~nozzlepath.cspace.printability.PrintabilityReport`.
+    """
+    params = params or PlanParams()
+    extrusion = extrusion or ExtrusionParams()
+    nls = _resolve(surface, nozzle)
+    zm = nls.zmap
+    loops = perimeter_loops(zm)
+    frame, _, v_max = raster_frame(zm, params.angle_deg, loops=loops)
+    _check_line_count(params, v_max)
+    report = check_printability(nls, params.reach_tolerance_mm, suggest_nozzle=False)
+    if not report.printable and not params.allow_unprintable:
+        raise UnprintableError(report.summary(), report)
+    fld = frame.field(nls)
+    walker = _Walker(nls, params)
+    runs = []  # (points, v_mm, line_index, kind)
+    if not params.perimeters:
+        loops = []
+    for k, loop in enumerate(loops):
+        runs += [(r, math.nan, -1 - k, "perimeter") for r in walker.perimeter(loop)]
+
+    min_dv = math.inf
+    v, line = 0.0, 0
+    bar = tqdm(total=round(v_max, 3), unit="mm", desc="plan", file=sys.stderr,
+               disable=not (progress and sys.stderr.isatty()))
+    while True:
+        segs = pass_segments(nls, frame, v)
+        backwards = params.pattern == "zigzag" and line % 2 == 1
+        cmin = 1.0
+        for a, b in (reversed(segs) if backwards else segs):
+            start, dirn = (b, -1.0) if backwards else (a, 1.0)
+            pts, brk, c = walker.walk(fld, start, b - a, v, dirn)
+            cmin = min(cmin, c)
+            runs += [(r, v, line, "raster") for r in _runs(pts, brk)]
+        line += 1
+        if v >= v_max - 1e-9:
+            break
+        dv = min(params.width_mm * cmin, params.pick_cap_mm(v))
+        v_next = v + dv if v + dv < v_max - 1e-6 else v_max
+        min_dv = min(min_dv, v_next - v)
+        bar.update(round(v_next, 3) - round(v, 3))
+        v = v_next
+    bar.close()
+    if not runs:
+        raise SurfaceError("no pass crosses the part: nothing to print")
+
+    rate = filament_per_mm(nls.nozzle, params.width_mm, extrusion)
+    passes, e = [], 0.0
+    for r, pv, pl, kind in runs:
+        ev = extruder_positions(r, rate, e)
+        passes.append(Pass(r, ev, float(pv), int(pl), kind))
+        e = float(ev[-1])
+    safe_z = float(np.nanmax(nls.z_nl)) + params.clearance_mm
+    travels = [approach(passes[0].points[0], safe_z)]
+    for p, q in zip(passes[:-1], passes[1:], strict=True):
+        travels.append(travel_between(nls, p.points[-1], q.points[0], params.clearance_mm))
+    travels.append(lift_off(passes[-1].points[-1], safe_z))
+    return Toolpath(
+        passes=tuple(passes), travels=tuple(travels), params=params, extrusion=extrusion,
+        origin_mm=zm.origin_mm, safe_z_mm=safe_z, max_gouge_mm=float(walker.gouge),
+        max_float_mm=float(walker.float), printable=bool(report.printable),
+        unreachable_fraction=float(report.unreachable_fraction), n_lines=line, n_perimeters=len(loops),
+        n_splits=int(walker.splits), n_breaks=int(walker.breaks),
+        min_pick_spacing_mm=float(min_dv) if math.isfinite(min_dv) else 0.0,
+    )

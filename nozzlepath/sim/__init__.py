@@ -1,0 +1,1 @@
+"""Stage 5, print simulation: the surface a G-code file leaves and its error against the design (``simulate``)."""

@@ -1,0 +1,405 @@
+"""Print simulation: the top surface H(x, y) that a G-code file leaves on the design's grid, and its error.
+
+Deposition model (one rule for every slicer's G-code):
+
+* every extruding move (filament laid down, :attr:`nozzlepath.gcode.read.Moves.deposit_mm` > 0, along a
+  horizontal path) lays a bead along its segment, of the cross-section of :mod:`nozzlepath.paths.bead`;
+* the bead's top follows the nozzle tip's height along the segment (z interpolated between the
+  segment's ends, so non-planar lines leave non-planar beads) and is level across its width, falling
+  along its rounded sides within the last h/2 of each edge; in plan view a bead is the set of points
+  within w/2 of its segment: a rectangle with a half-disc cap at each end, level at that end's height;
+* where an extruding move continues the previous one (it starts where that one ended), the two beads
+  are one: the end cap keeps only the points behind the next bead's start (along the next bead's
+  direction), the start cap only the points ahead of the previous bead's end, i.e. the outer wedge of
+  a corner (a straight joint keeps nothing), so a polyline's bead has no cap standing above the line
+  where it goes downhill; caps at free ends stay whole;
+* the bead's height comes from the filament it holds: area = filament volume / 3-D segment length,
+  inverted through :func:`nozzlepath.paths.bead.bead_height_mm` at the bead's width (a bead that would be
+  taller than wide is capped at h = w and counted as ``overfull_moves``), unless a height is given;
+* H at a grid node is the highest bead top over it; nodes no bead reaches are uncovered (NaN).
+
+Rasterisation is a numba loop over segments and the nodes of their bounding boxes (no per-node
+Python work), so 100k moves take well under a second; ties keep the earlier move.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+from scipy import ndimage
+
+from ..checks import number, xy_pair
+from ..errors import GCodeError, ParameterError
+from ..gcode.read import Moves
+from ..paths.bead import EDGE_EPS_MM, bead_height_mm, edge_drop_mm, max_bead_area_mm2
+from ..surface.zmap import ZMap
+
+#: Bead width (mm) where neither an option nor a ``;WIDTH:`` annotation gives one: PrusaSlicer's
+#: default for a 0.4 mm nozzle and the planner's default path width.
+DEFAULT_BEAD_WIDTH_MM = 0.45
+#: Default distance (mm) from the part's edge inside which the "interior" metrics are taken.
+INTERIOR_MARGIN_MM = 1.0
+#: Segments rasterised per call of the numba kernel (granularity of the progress bar).
+_CHUNK = 131072
+
+
+def _positive_or_none(name, value):
+    return None if value is None else number(name, value, low=0.0, low_open=True)
+
+
+@dataclass(frozen=True)
+class SimulationParams:
+    """How G-code maps onto the design grid, and the bead it lays.
+
+    Parameters
+    ----------
+    offset_mm : (float, float)
+        G-code X, Y of grid node (0, 0) (as for ``plan``).
+    z_offset_mm : float
+        G-code Z of design height 0 (``plan`` adds it to every Z): design z = G-code Z - z_offset.
+    bead_width_mm : float or None
+        Bead width for every move (> 0); None: each move's ``;WIDTH:`` annotation, else
+        :data:`DEFAULT_BEAD_WIDTH_MM`.
+    bead_height_mm : float or None
+        Bead height for every move (0 < h <= width); None: from the extruded volume.
+    filament_diameter_mm : float
+        Filament diameter (> 0) that turns E (mm of filament) into volume.
+    interior_margin_mm : float
+        Interior = part nodes at least this far (>= 0 mm) from the part's edge.
+    """
+
+    offset_mm: tuple[float, float] = (0.0, 0.0)
+    z_offset_mm: float = 0.0
+    bead_width_mm: float | None = None
+    bead_height_mm: float | None = None
+    filament_diameter_mm: float = 1.75
+    interior_margin_mm: float = INTERIOR_MARGIN_MM
+
+    def __post_init__(self):
+        s = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
+        s("offset_mm", xy_pair("offset", self.offset_mm))
+        s("z_offset_mm", number("z offset", self.z_offset_mm))
+        w = _positive_or_none("bead width", self.bead_width_mm)
+        h = _positive_or_none("bead height", self.bead_height_mm)
+        if w is not None and h is not None and h > w:
+            raise ParameterError(f"bead height must be in (0, bead width = {w}] mm, got {h}")
+        s("bead_width_mm", w)
+        s("bead_height_mm", h)
+        s("filament_diameter_mm", number("filament diameter", self.filament_diameter_mm, low=0.0, low_open=True))
+        s("interior_margin_mm", number("interior margin", self.interior_margin_mm, low=0.0))
+
+
+@dataclass(frozen=True)
+class Beads:
+    """The beads of a G-code file's extruding moves, in the grid's frame (mm).
+
+    Attributes
+    ----------
+    move : (m,) int64
+        Index of each bead's move in the :class:`~nozzlepath.gcode.read.Moves`.
+    start_mm, end_mm : (m, 3) float64, mm
+        Segment ends: x, y from grid node (0, 0) (x along columns, y along rows) and the nozzle tip's
+        design height (the bead's top).
+    width_mm, height_mm : (m,) float64, mm
+    overfull : (m,) bool
+        Beads whose filament would not fit a bead of their width (height capped at the width).
+    prev_dir, next_dir : (m, 2) float64
+        Unit XY direction of the bead continued at the start / continuing at the end, (0, 0) at free ends:
+        the start cap keeps only points ahead of the start along ``prev_dir``, the end cap only points behind
+        the end along ``next_dir``.
+    width_source, height_source : str
+        Where widths and heights came from (``"option"``, ``"gcode ;WIDTH:"``, ``"default"``, ``"volume"``).
+    """
+
+    move: np.ndarray
+    start_mm: np.ndarray
+    end_mm: np.ndarray
+    width_mm: np.ndarray
+    height_mm: np.ndarray
+    overfull: np.ndarray
+    prev_dir: np.ndarray
+    next_dir: np.ndarray
+    width_source: str
+    height_source: str
+
+
+def beads_from_moves(moves: Moves, params: SimulationParams) -> Beads:
+    """The bead each extruding move lays, mapped onto the grid's frame by ``params``' offsets (module docstring)."""
+    idx = np.flatnonzero(moves.extruding)
+    shift = np.array([params.offset_mm[0], params.offset_mm[1], params.z_offset_mm])
+    start = moves.start_mm[idx] - shift
+    end = moves.end_mm[idx] - shift
+    if params.bead_width_mm is not None:
+        width = np.full(idx.shape, params.bead_width_mm)
+        width_source = "option"
+    else:
+        annotated = moves.width_mm[idx]
+        has = np.isfinite(annotated)
+        width = np.where(has, annotated, DEFAULT_BEAD_WIDTH_MM)
+        width_source = "gcode ;WIDTH:" if has.all() and has.size else ("default" if not has.any() else "mixed")
+    if params.bead_height_mm is not None:
+        if np.any(params.bead_height_mm > width):
+            raise ParameterError(f"bead height {params.bead_height_mm} mm exceeds the narrowest bead width "
+                                 f"{float(width.min())} mm; a bead cannot be taller than wide")
+        height = np.full(idx.shape, params.bead_height_mm)
+        overfull = np.zeros(idx.shape, bool)
+        height_source = "option"
+    else:
+        d_f = params.filament_diameter_mm
+        filament_area = math.pi / 4.0 * d_f * d_f  # a product overflows to inf (overfull), ** raises
+        area = moves.deposit_mm[idx] * filament_area / moves.length_3d_mm[idx]
+        a_max = max_bead_area_mm2(width) if width.size else width
+        overfull = area > a_max
+        height = bead_height_mm(np.minimum(area, a_max), width)
+        height_source = "volume"
+    prev_dir, next_dir = _joints(idx, start, end)
+    return Beads(idx, start, end, width, height, overfull, prev_dir, next_dir, width_source, height_source)
+
+
+def _joints(idx, start, end):
+    """Unit XY directions of the neighbouring bead at each joint of a continuous run, (0, 0) at free ends."""
+    d = end[:, :2] - start[:, :2]
+    unit = d / np.linalg.norm(d, axis=1, keepdims=True)
+    joined = (np.diff(idx) == 1) & np.all(start[1:, :2] == end[:-1, :2], axis=1)
+    prev_dir = np.zeros_like(unit)
+    next_dir = np.zeros_like(unit)
+    prev_dir[1:][joined] = unit[:-1][joined]
+    next_dir[:-1][joined] = unit[1:][joined]
+    return prev_dir, next_dir
+
+
+@numba.njit(cache=True)
+def _rasterise(seg, width, height, prev_dir, next_dir, spacing, top, owner, touched, first):
+    """Raise ``top`` (ny, nx) to each bead's top over the nodes it covers; ``owner`` gets the bead index,
+    ``touched[k]`` whether bead k covers any node.
+
+    seg : (m, 6) x0 y0 z0 x1 y1 z1 (mm, design frame with node (0, 0) at x = y = 0).
+    """
+    ny, nx = top.shape
+    for k in range(seg.shape[0]):
+        x0, y0, z0, x1, y1, z1 = seg[k, 0], seg[k, 1], seg[k, 2], seg[k, 3], seg[k, 4], seg[k, 5]
+        w = width[k]
+        hb = height[k]
+        half = 0.5 * w + EDGE_EPS_MM
+        dx = x1 - x0
+        dy = y1 - y0
+        l2 = dx * dx + dy * dy
+        pdx, pdy, ndx, ndy = prev_dir[k, 0], prev_dir[k, 1], next_dir[k, 0], next_dir[k, 1]
+        joined_prev = pdx * pdx + pdy * pdy > 0.0
+        joined_next = ndx * ndx + ndy * ndy > 0.0
+        j0 = max(int(math.ceil((min(x0, x1) - half) / spacing)), 0)
+        j1 = min(int(math.floor((max(x0, x1) + half) / spacing)), nx - 1)
+        i0 = max(int(math.ceil((min(y0, y1) - half) / spacing)), 0)
+        i1 = min(int(math.floor((max(y0, y1) + half) / spacing)), ny - 1)
+        for i in range(i0, i1 + 1):
+            py = i * spacing - y0
+            for j in range(j0, j1 + 1):
+                px = j * spacing - x0
+                t = (px * dx + py * dy) / l2
+                if t < 0.0:
+                    if joined_prev and px * pdx + py * pdy <= 0.0:
+                        continue  # inside the previous bead's body
+                    t = 0.0
+                elif t > 1.0:
+                    if joined_next and (px - dx) * ndx + (py - dy) * ndy >= 0.0:
+                        continue  # inside the next bead's body
+                    t = 1.0
+                ex = px - t * dx
+                ey = py - t * dy
+                drop = edge_drop_mm(math.sqrt(ex * ex + ey * ey), w, hb)
+                if drop == np.inf:
+                    continue
+                touched[k] = True
+                z = z0 + t * (z1 - z0) - drop
+                if z > top[i, j]:
+                    top[i, j] = z
+                    owner[i, j] = first + k
+
+
+def rasterise(beads: Beads, zmap: ZMap, *, progress: bool = False):
+    """Top surface of the beads on the Z-map's grid.
+
+    Returns
+    -------
+    height_mm : (ny, nx) float64, mm
+        Highest bead top over each node, NaN where no bead reaches.
+    owner : (ny, nx) int64
+        Index into ``beads`` of the bead that forms H there, -1 where uncovered.
+    touched : (m,) bool
+        Whether each bead covers at least one node.
+    """
+    top = np.full(zmap.shape, -np.inf)
+    owner = np.full(zmap.shape, -1, dtype=np.int64)
+    touched = np.zeros(beads.move.shape, dtype=np.bool_)
+    seg = np.ascontiguousarray(np.concatenate([beads.start_mm, beads.end_mm], axis=1))
+    n = seg.shape[0]
+    bar = None
+    if progress and n > _CHUNK:
+        from tqdm import tqdm
+
+        bar = tqdm(total=n, desc="depositing beads", unit="bead", unit_scale=True, leave=False)
+    for a in range(0, n, _CHUNK):
+        b = min(a + _CHUNK, n)
+        _rasterise(seg[a:b], np.ascontiguousarray(beads.width_mm[a:b]), np.ascontiguousarray(beads.height_mm[a:b]),
+                   np.ascontiguousarray(beads.prev_dir[a:b]), np.ascontiguousarray(beads.next_dir[a:b]),
+                   zmap.spacing_mm, top, owner, touched[a:b], a)
+        if bar is not None:
+            bar.update(b - a)
+    if bar is not None:
+        bar.close()
+    top[owner < 0] = np.nan
+    return top, owner, touched
+
+
+def interior_mask(mask: np.ndarray, spacing_mm: float, margin_mm: float) -> np.ndarray:
+    """(ny, nx) bool: part nodes at least ``margin_mm`` in from the part's edge (its outermost nodes).
+
+    Measured to the nearest node outside the part (or beyond the grid's border) less one spacing.
+
+    >>> interior_mask(np.ones((1, 7), bool), 1.0, 2.0).astype(int).tolist()
+    [[0, 0, 0, 0, 0, 0, 0]]
+    >>> interior_mask(np.ones((7, 7), bool), 1.0, 2.0)[3].astype(int).tolist()
+    [0, 0, 1, 1, 1, 0, 0]
+    """
+    dist_cells = ndimage.distance_transform_edt(np.pad(mask, 1, constant_values=False))[1:-1, 1:-1]
+    return mask & ((dist_cells - 1.0) * spacing_mm >= margin_mm - 1e-9)
+
+
+def local_peak_to_valley(error_mm: np.ndarray, valid: np.ndarray, window: int) -> np.ndarray:
+    """(ny, nx) max - min of ``error_mm`` over the valid nodes of each ``window``-node square; NaN off ``valid``."""
+    hi = ndimage.maximum_filter(np.where(valid, error_mm, -np.inf), size=window, mode="constant", cval=-np.inf)
+    lo = ndimage.minimum_filter(np.where(valid, error_mm, np.inf), size=window, mode="constant", cval=np.inf)
+    return np.where(valid, hi - lo, np.nan)
+
+
+def error_metrics(error_mm: np.ndarray, region: np.ndarray, spacing_mm: float, scallop_window: int) -> dict:
+    """Metrics of H - S over ``region`` (bool (ny, nx)); uncovered nodes are NaN in ``error_mm``.
+
+    Keys (mm unless named): ``nodes``, ``uncovered_share`` (0..1), over covered nodes ``rms_mm``,
+    ``mean_abs_mm``, ``mean_mm`` (signed), ``p95_abs_mm``, ``p99_abs_mm``, ``max_abs_mm``, ``min_mm``,
+    ``max_mm``, ``volumetric_error_mm3`` (sum of |H - S| * spacing^2), and ``scallop_mm``: the median
+    over covered nodes of the peak-to-valley of H - S in a ``scallop_window``-node square (about two
+    bead widths: the groove between neighbouring beads, the sawtooth, or a stair step).
+    Metrics of an empty or fully uncovered region are None.
+    """
+    nodes = int(region.sum())
+    covered = region & np.isfinite(error_mm)
+    e = error_mm[covered]
+    out = {"nodes": nodes, "uncovered_share": (1.0 - e.size / nodes) if nodes else None}
+    keys = ("rms_mm", "mean_abs_mm", "mean_mm", "p95_abs_mm", "p99_abs_mm", "max_abs_mm", "min_mm", "max_mm",
+            "volumetric_error_mm3", "scallop_mm")
+    if e.size == 0:
+        out.update(dict.fromkeys(keys))
+        return out
+    a = np.abs(e)
+    p95, p99 = np.percentile(a, [95, 99])
+    pv = local_peak_to_valley(error_mm, covered, scallop_window)[covered]
+    values = (np.sqrt(np.mean(e * e)), a.mean(), e.mean(), p95, p99, a.max(), e.min(), e.max(),
+              float(a.sum()) * spacing_mm * spacing_mm, np.median(pv))
+    out.update({k: float(v) for k, v in zip(keys, values, strict=True)})
+    return out
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """What a G-code file leaves on the design's grid.
+
+    Attributes
+    ----------
+    height_mm : (ny, nx) float64, mm
+        Simulated top surface H, NaN where uncovered.
+    error_mm : (ny, nx) float64, mm
+        H - S on the part, NaN where uncovered or outside the part.
+    owner : (ny, nx) int64
+        Move index (into the G-code's moves) that forms H at each node, -1 where uncovered.
+    interior : (ny, nx) bool
+        The interior region of the metrics.
+    report : dict
+        JSON-ready metrics and counts (keys in :func:`simulate`).
+    """
+
+    height_mm: np.ndarray
+    error_mm: np.ndarray
+    owner: np.ndarray
+    interior: np.ndarray
+    report: dict
+
+
+def simulate(moves: Moves, zmap: ZMap, params: SimulationParams | None = None, *, progress: bool = False):
+    """Simulate the print of ``moves`` over the design ``zmap``; the surface it leaves and its error.
+
+    Report keys: ``moves`` (``total``, ``extruding``, ``retractions``, ``extruded_length_mm``,
+    ``top_surface`` and ``top_surface_length_mm``: the moves forming H on the part and their 3-D length,
+    ``outside_grid``: extruding moves that touch no grid node), ``bead`` (``width_mm`` and ``height_mm``
+    medians, ``height_p5_mm``, ``height_p95_mm``, ``width_source``, ``height_source``, ``overfull_moves``,
+    ``filament_mm`` laid, ``unplaced_filament_mm``: filament fed on moves without horizontal motion),
+    ``part`` and ``interior`` (:func:`error_metrics`), ``interior_margin_mm``, ``scallop_window_nodes``,
+    ``grid`` (``shape``, ``spacing_mm``), ``params``.
+
+    Parameters
+    ----------
+    moves : Moves
+        From :func:`nozzlepath.gcode.read.read_gcode`.
+    zmap : ZMap
+        The design surface S; H is computed on its grid.
+    params : SimulationParams, optional
+    progress : bool
+        tqdm bar on stderr for large files.
+
+    Raises
+    ------
+    GCodeError
+        If no move lays a bead.
+    """
+    params = params or SimulationParams()
+    if not moves.extruding.any():
+        raise GCodeError(f"{moves.source}: no move lays a bead (no E increase along an X/Y move): nothing to simulate")
+    beads = beads_from_moves(moves, params)
+    height, bead_owner, touched = rasterise(beads, zmap, progress=progress)
+    owner = np.where(bead_owner >= 0, beads.move[np.maximum(bead_owner, 0)], -1)
+    mask = zmap.mask
+    error = np.where(mask, height - zmap.z, np.nan)
+    interior = interior_mask(mask, zmap.spacing_mm, params.interior_margin_mm)
+    width = float(np.median(beads.width_mm)) if beads.width_mm.size else (params.bead_width_mm or DEFAULT_BEAD_WIDTH_MM)
+    window = 2 * int(round(width / zmap.spacing_mm)) + 1
+    visible = np.unique(owner[mask & (owner >= 0)])
+    ext = moves.extruding
+    laid = moves.deposit_mm
+    report = {
+        "moves": {
+            "total": len(moves),
+            "extruding": int(ext.sum()),
+            "retractions": moves.retractions,
+            "extruded_length_mm": float(moves.length_3d_mm[ext].sum()),
+            "top_surface": int(visible.size),
+            "top_surface_length_mm": float(moves.length_3d_mm[visible].sum()),
+            "outside_grid": int(np.count_nonzero(~touched)),
+        },
+        "bead": {
+            "width_mm": width,
+            "height_mm": float(np.median(beads.height_mm)) if beads.height_mm.size else None,
+            "height_p5_mm": float(np.percentile(beads.height_mm, 5)) if beads.height_mm.size else None,
+            "height_p95_mm": float(np.percentile(beads.height_mm, 95)) if beads.height_mm.size else None,
+            "width_source": beads.width_source,
+            "height_source": beads.height_source,
+            "overfull_moves": int(beads.overfull.sum()),
+            "filament_mm": float(laid[ext].sum()),
+            "unplaced_filament_mm": float(laid[~ext].sum()),
+        },
+        "part": error_metrics(error, mask, zmap.spacing_mm, window),
+        "interior": error_metrics(error, interior, zmap.spacing_mm, window),
+        "interior_margin_mm": params.interior_margin_mm,
+        "scallop_window_nodes": window,
+        "grid": {"shape": list(zmap.shape), "spacing_mm": zmap.spacing_mm},
+        "params": {
+            "offset_mm": list(params.offset_mm),
+            "z_offset_mm": params.z_offset_mm,
+            "bead_width_mm": params.bead_width_mm,
+            "bead_height_mm": params.bead_height_mm,
+            "filament_diameter_mm": params.filament_diameter_mm,
+        },
+    }
+    return SimulationResult(height, error, owner, interior, report)

@@ -13,6 +13,10 @@ class SurfaceError(InputError):
     """The design surface (Z-map) cannot be read or is not a valid height map."""
 
 
+class SurfaceWarning(UserWarning):
+    """A surface input that is read but deserves a look (open mesh edges, a colour image taken as grey)."""
+
+
 class NozzleError(InputError):
     """A nozzle geometry field is out of range or inconsistent with another."""
 
@@ -23,6 +27,10 @@ class ParameterError(InputError):
 
 class GCodeError(InputError):
     """G-code that cannot be read or simulated; the message names the line."""
+
+
+class OutputError(InputError):
+    """An output file that would overwrite an input, or that cannot be written (CLI exit 2, nothing written)."""
 
 
 class UnprintableError(NozzlePathError):

@@ -36,6 +36,7 @@ from ..cspace.nozzle import Nozzle
 from ..cspace.printability import check_printability
 from ..errors import ParameterError, SurfaceError, UnprintableError
 from ..surface.zmap import ZMap
+from .bead import bead_height_mm, max_bead_area_mm2
 from .extrusion import extruder_positions, filament_per_mm
 from .raster import RasterFrame, pass_segments, perimeter_loops, raster_frame
 from .toolpath import ExtrusionParams, Pass, PlanParams, Toolpath
@@ -326,10 +327,12 @@ def plan(surface, nozzle: Nozzle | None = None, params: PlanParams | None = None
         raise SurfaceError("no pass crosses the part: nothing to print")
 
     rate = filament_per_mm(nls.nozzle, params.width_mm, extrusion)
+    area = min(rate * math.pi * nls.nozzle.filament_diameter_mm**2 / 4, max_bead_area_mm2(params.width_mm))
+    height = float(bead_height_mm(area, params.width_mm))  # the bead this E per mm lays (G-code annotation)
     passes, e = [], 0.0
     for r, pv, pl, kind in runs:
         ev = extruder_positions(r, rate, e)
-        passes.append(Pass(r, ev, float(pv), int(pl), kind))
+        passes.append(Pass(r, ev, float(pv), int(pl), kind, width_mm=params.width_mm, height_mm=height))
         e = float(ev[-1])
     safe_z = float(np.nanmax(nls.z_nl)) + params.clearance_mm
     travels = [approach(passes[0].points[0], safe_z)]

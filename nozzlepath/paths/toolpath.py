@@ -210,6 +210,15 @@ class Pass:
     ``e`` : (n,) float64, mm of filament: absolute extruder position at each point (eq. 1).
     ``v_mm`` : pick coordinate of its raster line (NaN for a perimeter); ``line_index`` : which
     raster line (0 = first; perimeters -1, -2, ...); ``kind`` : "raster" or "perimeter".
+
+    What the G-code writer annotates (:mod:`nozzlepath.gcode.write`; any object with these
+    attributes, ``points`` and ``e`` can be written, e.g. a whole-part slicer's runs):
+    ``feature`` : one of :data:`nozzlepath.paths.runs.FEATURES`, "" = from ``kind`` (a perimeter
+    is the shell's ``skin_perimeter``, a raster pass its ``top_skin``); ``layer`` : planar layer
+    index (0 = first), -1 on a non-planar shell; ``shell`` : shell index (1 = lowest), 0 on a
+    planar layer; a layer-change marker is written where (layer, shell) changes;
+    ``width_mm`` : bead width, ``height_mm`` : bead height, one value or (n - 1,) per segment
+    (NaN: not annotated).
     """
 
     points: np.ndarray
@@ -217,6 +226,11 @@ class Pass:
     v_mm: float
     line_index: int
     kind: str = "raster"
+    feature: str = ""
+    layer: int = -1
+    shell: int = 1
+    width_mm: float = math.nan
+    height_mm: float | np.ndarray = math.nan
 
     def __post_init__(self):
         pts, e = _readonly(self.points), _readonly(self.e)

@@ -259,6 +259,7 @@ def plan(surface, nozzle: Nozzle | None = None, params: PlanParams | None = None
 
     Perimeters first (``params.perimeters``: the part's boundary loops, so the edges between
     pass ends are covered), then the raster passes, joined by collision-free travels.
+    ``params.pattern == "fall-line"`` plans :func:`nozzlepath.paths.fall_line.plan_top` instead.
 
     Parameters
     ----------
@@ -284,6 +285,10 @@ def plan(surface, nozzle: Nozzle | None = None, params: PlanParams | None = None
         carries the :class:`~nozzlepath.cspace.printability.PrintabilityReport`.
     """
     params = params or PlanParams()
+    if params.pattern == "fall-line":
+        from .fall_line import plan_top  # imports this module
+
+        return plan_top(surface, params, extrusion=extrusion, nozzle=nozzle, progress=progress)
     extrusion = extrusion or ExtrusionParams()
     nls = _resolve(surface, nozzle)
     zm = nls.zmap

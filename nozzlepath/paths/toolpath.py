@@ -15,7 +15,7 @@ import numpy as np
 from ..checks import number, xy_pair
 from ..errors import ParameterError
 
-PATTERNS = ("oneway", "zigzag")
+PATTERNS = ("oneway", "zigzag", "fall-line")
 EXTRUSION_MODELS = ("paper", "bead")
 DEFAULT_BEAD_HEIGHT_MM = 0.2
 
@@ -64,8 +64,9 @@ class PlanParams:
         Manufacturing tolerance (> 0): chord sagitta of the step rule, split threshold of NL-lines.
     angle_deg : float
         Feed direction in the XY plane, degrees counter-clockwise from +x.
-    pattern : {"oneway", "zigzag"}
-        Every pass along +feed (the paper's), or alternating direction.
+    pattern : {"oneway", "zigzag", "fall-line"}
+        Every pass along +feed (the paper's), alternating direction, or paths along the NL-surface's
+        gradient (:mod:`nozzlepath.paths.fall_line`; ``angle_deg`` and ``pick_schedule_mm`` do not apply).
     pick_schedule_mm : tuple of (v_from_mm, spacing_mm) or None
         From pick coordinate ``v_from_mm`` on (measured from the first pass) the pick spacing is
         at most ``spacing_mm``, still capped by the paper's w * cos(alpha_p). None: the paper's rule alone.

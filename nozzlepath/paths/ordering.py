@@ -1,0 +1,69 @@
+"""Ordering of many short extruding runs, and the low travel between them.
+
+* :func:`chain_nearest`: greedy nearest-end chaining with reversal: from where the nozzle is, the run
+  whose nearer end (start or end) is closest comes next, reversed when its end is the nearer one.
+* :func:`low_travel`: the cheaper of two collision-free travels from NL-point a to NL-point b: the
+  horizontal one of :func:`nozzlepath.paths.travel.travel_between` (at the exact supremum of the
+  C-space along the XY segment plus the clearance) and a sloped one that follows the straight line
+  a -> b raised by its exact gouge (``field.line_dev`` with no early stop, never under-reported) plus
+  the clearance. Both clear the C-space by the clearance everywhere; the sloped one saves the climb
+  when a and b are at different heights on a concave or straight stretch. Neither goes to the safe height.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..cspace import field as nlfield
+from ..cspace.nlsurface import NLSurface
+from .travel import travel_between
+
+
+def chain_nearest(starts_xy, ends_xy, from_xy) -> tuple[np.ndarray, np.ndarray]:
+    """Greedy nearest-end order of runs: ``(order, reversed)`` (both (n,)), starting next to ``from_xy``.
+
+    Parameters
+    ----------
+    starts_xy, ends_xy : (n, 2) float, mm
+        First and last XY point of each run.
+    from_xy : (2,) float, mm
+        Where the nozzle is before the first run.
+
+    Ties go to the lower index, the start before the end, so the order is deterministic.
+
+    >>> o, r = chain_nearest([[0, 0], [5, 0]], [[1, 0], [2, 0]], [6, 0])
+    >>> o.tolist(), r.tolist()
+    ([1, 0], [False, True])
+    """
+    s = np.asarray(starts_xy, dtype=np.float64).reshape(-1, 2)
+    e = np.asarray(ends_xy, dtype=np.float64).reshape(-1, 2)
+    n = s.shape[0]
+    left = np.ones(n, dtype=bool)
+    order = np.empty(n, dtype=np.int64)
+    rev = np.zeros(n, dtype=bool)
+    here = np.asarray(from_xy, dtype=np.float64)
+    for k in range(n):
+        ds = np.where(left, np.hypot(s[:, 0] - here[0], s[:, 1] - here[1]), np.inf)
+        de = np.where(left, np.hypot(e[:, 0] - here[0], e[:, 1] - here[1]), np.inf)
+        i, j = int(np.argmin(ds)), int(np.argmin(de))
+        flip = de[j] < ds[i]
+        pick = j if flip else i
+        order[k], rev[k] = pick, flip
+        left[pick] = False
+        here = s[pick] if flip else e[pick]
+    return order, rev
+
+
+def low_travel(nls: NLSurface, fld, a_mm, b_mm, clearance_mm: float) -> np.ndarray:
+    """(4, 3) polyline (mm): a, above a, above b, b; the lower of the horizontal and the sloped travel (module doc).
+
+    ``fld`` is ``field.field(nls)``, made once by the caller.
+    """
+    flat = travel_between(nls, a_mm, b_mm, clearance_mm)
+    (x0, y0, z0), (x1, y1, z1) = (tuple(float(c) for c in p) for p in (a_mm, b_mm))
+    gouge, _ = nlfield.line_dev(fld, x0, y0, z0, x1, y1, z1, 0.0)
+    lift = max(float(gouge), 0.0) + clearance_mm
+    flat_climb = 2.0 * flat[1, 2] - z0 - z1
+    if 2.0 * lift >= flat_climb:
+        return flat
+    return np.array([a_mm, (x0, y0, z0 + lift), (x1, y1, z1 + lift), b_mm], dtype=np.float64)

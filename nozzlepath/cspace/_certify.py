@@ -7,7 +7,8 @@ import math
 import numba
 import numpy as np
 
-from .nozzle import FOOTPRINT_EPS, Nozzle
+from ..tolerances import FOOTPRINT_EPS
+from .nozzle import Nozzle
 
 
 @numba.njit(cache=True, inline="always")

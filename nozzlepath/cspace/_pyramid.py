@@ -9,31 +9,43 @@ so pruning never changes the result. Offsets are in grid cells, heights in mm.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba
 import numpy as np
 
-from .nozzle import FOOTPRINT_EPS, Nozzle
+from ..tolerances import FOOTPRINT_EPS
+from .nozzle import Nozzle
 
 # Depth-first, a search holds at most 3 entries per pyramid level plus its 4 seeds: 512 covers any map.
 STACK_SIZE = 512
 
 
-def kernel_params(nozzle: Nozzle, h: float) -> np.ndarray:
-    """Envelope parameters in grid units.
+class KernelParams(NamedTuple):
+    """The nozzle's lower envelope as the kernels read it: radii and block bounds in cells, heights in mm."""
 
-    (r_tip, r_reach^2, slope per cell, cone_h, has_block, bx0, bx1, by0, by1, block_h): radii and block
-    bounds in cells, heights in mm.
-    """
+    r_tip: float      # tip face radius (cells)
+    reach2: float     # squared radius of the round part's reach (cells^2)
+    slope: float      # cone rise per cell (mm)
+    cone_h: float     # height of the cone's top above the tip (mm)
+    has_block: float  # 1.0 when a heater block is modelled, else 0.0
+    bx0: float        # block's x bounds relative to the tip (cells)
+    bx1: float
+    by0: float        # block's y bounds relative to the tip (cells)
+    by1: float
+    block_h: float    # height of the block's underside above the tip (mm)
+
+
+def kernel_params(nozzle: Nozzle, h: float) -> KernelParams:
+    """The envelope parameters of ``nozzle`` on a grid of spacing ``h`` (mm)."""
     rb = nozzle.reach_radius_mm / h
     if nozzle.has_block:
         x0, x1, y0, y1 = (v / h for v in nozzle.block_bounds_mm())
         block = (1.0, x0, x1, y0, y1, nozzle.block_height_mm)
     else:
         block = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    return np.array(
-        (nozzle.tip_radius_mm / h, rb * rb, nozzle.cone_slope * h, nozzle.cone_height_mm) + block, dtype=np.float64
-    )
+    return KernelParams(*(float(v) for v in (nozzle.tip_radius_mm / h, rb * rb, nozzle.cone_slope * h,
+                                             nozzle.cone_height_mm) + block))
 
 
 @numba.njit(cache=True, inline="always")
@@ -55,19 +67,20 @@ def _t_radial(dx0, dx1, dy0, dy1, kp):
     gx = _interval_gap(dx0, dx1)
     gy = _interval_gap(dy0, dy1)
     d2 = gx * gx + gy * gy
-    if d2 > kp[1] + FOOTPRINT_EPS:
+    if d2 > kp.reach2 + FOOTPRINT_EPS:
         return np.inf
     r = math.sqrt(d2)
-    if r <= kp[0]:
+    if r <= kp.r_tip:
         return 0.0
-    return min((r - kp[0]) * kp[2], kp[3])
+    return min((r - kp.r_tip) * kp.slope, kp.cone_h)
 
 
 @numba.njit(cache=True, inline="always")
 def _in_block(dx0, dx1, dy0, dy1, kp):
     """Whether the heater block's footprint meets offsets [dx0, dx1] x [dy0, dy1] (cells)."""
     eps = FOOTPRINT_EPS
-    return kp[4] != 0.0 and dx1 >= kp[5] - eps and dx0 <= kp[6] + eps and dy1 >= kp[7] - eps and dy0 <= kp[8] + eps
+    return (kp.has_block != 0.0 and dx1 >= kp.bx0 - eps and dx0 <= kp.bx1 + eps
+            and dy1 >= kp.by0 - eps and dy0 <= kp.by1 + eps)
 
 
 @numba.njit(cache=True, inline="always")
@@ -75,7 +88,7 @@ def _t_lower(dx0, dx1, dy0, dy1, kp):
     """Lowest envelope height T (mm) over offsets [dx0, dx1] x [dy0, dy1] (cells); exact for a single offset."""
     t = _t_radial(dx0, dx1, dy0, dy1, kp)
     if _in_block(dx0, dx1, dy0, dy1, kp):
-        t = min(t, kp[9])
+        t = min(t, kp.block_h)
     return t
 
 
@@ -92,14 +105,14 @@ def search_point(pyr, offs, shapes, qi, qj, best, kp, stack, bounds):
     """
     ny = shapes[0, 0]
     nx = shapes[0, 1]
-    rt, s, hc = kp[0], kp[2], kp[3]
+    rt, s, hc = kp.r_tip, kp.slope, kp.cone_h
     # Start below the root: at the level whose blocks are at least as wide as the footprint's
     # bounding box, seeded with the (at most 2 x 2) blocks of that level that the box overlaps.
-    r = math.sqrt(kp[1])
+    r = math.sqrt(kp.reach2)
     lo_j, hi_j, lo_i, hi_i = qj - r, qj + r, qi - r, qi + r
-    if kp[4] != 0.0:
-        lo_j, hi_j = min(lo_j, qj + kp[5]), max(hi_j, qj + kp[6])
-        lo_i, hi_i = min(lo_i, qi + kp[7]), max(hi_i, qi + kp[8])
+    if kp.has_block != 0.0:
+        lo_j, hi_j = min(lo_j, qj + kp.bx0), max(hi_j, qj + kp.bx1)
+        lo_i, hi_i = min(lo_i, qi + kp.by0), max(hi_i, qi + kp.by1)
     lo_j, lo_i = max(lo_j - 1.0, 0.0), max(lo_i - 1.0, 0.0)
     hi_j, hi_i = min(hi_j + 1.0, nx - 1.0), min(hi_i + 1.0, ny - 1.0)
     sp = 0
@@ -151,7 +164,7 @@ def search_point(pyr, offs, shapes, qi, qj, best, kp, stack, bounds):
                     elif dy1 < -rt:
                         bound = min(bound, max(pyr[4, k] + s * (rt - qi), flat))
                 if _in_block(dx0, dx1, dy0, dy1, kp):
-                    bound = max(bound, v - kp[9])
+                    bound = max(bound, v - kp.block_h)
                 if bound <= best:
                     continue
                 if cl == 0:
@@ -287,15 +300,15 @@ def search_segment(pyr, offs, shapes, ai, aj, bi, bj, best, kp):
         j1 = min(j0 + size, nx) - 1
         d2 = _seg_rect_d2(aj, ai, dj, di, float(j0), float(j1), float(i0), float(i1))
         t = np.inf
-        if d2 <= kp[1] + FOOTPRINT_EPS:
+        if d2 <= kp.reach2 + FOOTPRINT_EPS:
             r = math.sqrt(d2)
-            t = 0.0 if r <= kp[0] else min((r - kp[0]) * kp[2], kp[3])
-        if kp[4] != 0.0:
+            t = 0.0 if r <= kp.r_tip else min((r - kp.r_tip) * kp.slope, kp.cone_h)
+        if kp.has_block != 0.0:
             eps = FOOTPRINT_EPS
-            t0, t1 = _t_window(aj, dj, j0 - kp[6] - eps, j1 - kp[5] + eps, 0.0, 1.0)
-            t0, t1 = _t_window(ai, di, i0 - kp[8] - eps, i1 - kp[7] + eps, t0, t1)
+            t0, t1 = _t_window(aj, dj, j0 - kp.bx1 - eps, j1 - kp.bx0 + eps, 0.0, 1.0)
+            t0, t1 = _t_window(ai, di, i0 - kp.by1 - eps, i1 - kp.by0 + eps, t0, t1)
             if t0 <= t1:
-                t = min(t, kp[9])
+                t = min(t, kp.block_h)
         if v - t <= best:
             continue
         if lev == 0:

@@ -1,9 +1,8 @@
 """Point kernels over the NL-surface for the planner and travel: height, material, line deviation (numba).
 
-Each kernel takes a *field* tuple ``(z_nl, z, pyr, offs, shapes, kp, geo, scratch)`` made by
-:func:`field`: the grid ITO, the design samples, the exact C-space search structure of
-:mod:`nozzlepath.cspace`, ``geo = (x0, y0, h, ox, oy, cos, sin)`` (grid origin and spacing,
-raster-frame origin and direction) and the search's scratch space. Single-point calls cost
+Each kernel takes a :class:`Field` made by :func:`field`: the grid ITO, the design samples, the
+exact C-space search structure of :mod:`nozzlepath.cspace`, the nozzle's envelope, a :class:`Geo`
+(grid origin and spacing, raster-frame origin and direction) and the search's scratch space. Single-point calls cost
 about a microsecond, so the planner (and the Gymnasium env) can evaluate the paper's rule
 point by point.
 
@@ -15,11 +14,13 @@ each gap (the pyramid's segment search), which holds across its ripples and jump
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba
 import numpy as np
 
-from ._pyramid import STACK_SIZE, kernel_params, search_point, search_segment
+from ..tolerances import GRID_EDGE_EPS, INTERVAL_EPS
+from ._pyramid import STACK_SIZE, KernelParams, kernel_params, search_point, search_segment
 from .nlsurface import NLSurface
 
 # A line is sampled at most this many grid spacings apart (the issue: at most h/2).
@@ -27,25 +28,49 @@ SAMPLE_CELLS = 0.5
 # Gaps between samples are bisected while a gouge above the threshold is not ruled out, down to
 # this many grid spacings.
 REFINE_CELLS = 1.0 / 1024.0
-_EDGE_EPS = 1e-9
 
 
-def field(nls: NLSurface, origin_mm=(0.0, 0.0), angle_deg: float = 0.0) -> tuple:
+class Geo(NamedTuple):
+    """Where the grid and the raster frame lie (mm) and which way the frame's feed points."""
+
+    x0: float   # grid node (0, 0)
+    y0: float
+    h: float    # grid spacing
+    ox: float   # raster frame origin, (u, v) = (0, 0)
+    oy: float
+    cos: float  # feed direction (cos, sin) of its angle from +x
+    sin: float
+
+
+class Field(NamedTuple):
+    """The kernels' view of an NL-surface (numba reads named tuples as records)."""
+
+    z_nl: np.ndarray      # (ny, nx) grid ITO, mm
+    z: np.ndarray         # (ny, nx) design samples, mm, NaN = no material
+    pyr: np.ndarray       # the exact search's max-pyramids (see _pyramid.build_pyramids)
+    offs: np.ndarray
+    shapes: np.ndarray
+    kp: KernelParams
+    geo: Geo
+    scratch: tuple        # (stack (3, STACK_SIZE) int64, bounds (STACK_SIZE,) float64)
+
+
+def field(nls: NLSurface, origin_mm=(0.0, 0.0), angle_deg: float = 0.0) -> Field:
     """The kernels' view of ``nls`` with a raster frame at ``origin_mm`` pointing ``angle_deg`` from +x."""
     zm = nls.zmap
     a = math.radians(angle_deg)
-    geo = np.array((zm.origin_mm[0], zm.origin_mm[1], zm.spacing_mm, origin_mm[0], origin_mm[1],
-                    math.cos(a), math.sin(a)))
+    geo = Geo(*(float(v) for v in (zm.origin_mm[0], zm.origin_mm[1], zm.spacing_mm, origin_mm[0], origin_mm[1],
+                                   math.cos(a), math.sin(a))))
     # The exact search's scratch space, shared by every call (these kernels run serially).
     scratch = (np.empty((3, STACK_SIZE), np.int64), np.empty(STACK_SIZE, np.float64))
-    return (nls.z_nl, zm.z, *nls.pyramids, kernel_params(nls.nozzle, zm.spacing_mm), geo, scratch)
+    return Field(nls.z_nl, zm.z, *nls.pyramids, kernel_params(nls.nozzle, zm.spacing_mm), geo, scratch)
 
 
 @numba.njit(cache=True)
 def bilinear1(grid, gi, gj):
     """Bilinear value of ``grid`` at fractional (row, col); NaN outside or next to a NaN node (as cspace.bilinear)."""
     ny, nx = grid.shape
-    if gi < -_EDGE_EPS or gi > ny - 1 + _EDGE_EPS or gj < -_EDGE_EPS or gj > nx - 1 + _EDGE_EPS:
+    if gi < -GRID_EDGE_EPS or gi > ny - 1 + GRID_EDGE_EPS or gj < -GRID_EDGE_EPS or gj > nx - 1 + GRID_EDGE_EPS:
         return np.nan
     gi = min(max(gi, 0.0), ny - 1.0)
     gj = min(max(gj, 0.0), nx - 1.0)
@@ -61,8 +86,8 @@ def bilinear1(grid, gi, gj):
 def height(fld, x, y):
     """NL-point height (mm) at (x, y) mm: max(bilinear grid ITO, exact C-space); NaN if nothing in reach."""
     z_nl, _, pyr, offs, shapes, kp, geo, scratch = fld
-    gi = (y - geo[1]) / geo[2]
-    gj = (x - geo[0]) / geo[2]
+    gi = (y - geo.y0) / geo.h
+    gj = (x - geo.x0) / geo.h
     seed = bilinear1(z_nl, gi, gj)
     if not seed == seed:
         seed = -np.inf
@@ -75,16 +100,16 @@ def height(fld, x, y):
 @numba.njit(cache=True)
 def in_material(fld, x, y):
     """True where the design surface's bilinear interpolation exists (its cell's four nodes hold material)."""
-    geo = fld[6]
-    s = bilinear1(fld[1], (y - geo[1]) / geo[2], (x - geo[0]) / geo[2])
+    geo = fld.geo
+    s = bilinear1(fld.z, (y - geo.y0) / geo.h, (x - geo.x0) / geo.h)
     return s == s
 
 
 @numba.njit(cache=True)
 def frame_xy(fld, u, v):
     """Raster-frame (u along the feed, v along the pick) to XY, mm."""
-    geo = fld[6]
-    return geo[3] + u * geo[5] - v * geo[6], geo[4] + u * geo[6] + v * geo[5]
+    geo = fld.geo
+    return geo.ox + u * geo.cos - v * geo.sin, geo.oy + u * geo.sin + v * geo.cos
 
 
 @numba.njit(cache=True)
@@ -96,7 +121,7 @@ def _refine_gouge(fld, x0, y0, z0, dx, dy, dz, ta, tb, best, stop, min_len, leng
     is bisected, down to ``min_len`` mm, where the bound itself is taken (never under-reported).
     """
     z_nl, _, pyr, offs, shapes, kp, geo, scratch = fld
-    h = geo[2]
+    h = geo.h
     st_a = np.empty(64)
     st_b = np.empty(64)
     st_a[0], st_b[0] = ta, tb
@@ -106,8 +131,8 @@ def _refine_gouge(fld, x0, y0, z0, dx, dy, dz, ta, tb, best, stop, min_len, leng
         a, b = st_a[sp], st_b[sp]
         low = z0 + (a if dz >= 0.0 else b) * dz
         seed = low + max(best, stop)
-        sup = search_segment(pyr, offs, shapes, (y0 + a * dy - geo[1]) / h, (x0 + a * dx - geo[0]) / h,
-                              (y0 + b * dy - geo[1]) / h, (x0 + b * dx - geo[0]) / h, seed, kp)
+        sup = search_segment(pyr, offs, shapes, (y0 + a * dy - geo.y0) / h, (x0 + a * dx - geo.x0) / h,
+                              (y0 + b * dy - geo.y0) / h, (x0 + b * dx - geo.x0) / h, seed, kp)
         if sup <= seed:
             continue
         if (b - a) * length < min_len or sp > 60:
@@ -160,8 +185,8 @@ def line_dev(fld, x0, y0, z0, x1, y1, z1, stop):
     a gouge above ``stop`` is not ruled out (:func:`_refine_gouge`). Gouges are never
     under-reported; a float between points where the exact part takes over may be.
     """
-    geo = fld[6]
-    h = geo[2]
+    geo = fld.geo
+    h = geo.h
     dx = x1 - x0
     dy = y1 - y0
     dz = z1 - z0
@@ -170,8 +195,8 @@ def line_dev(fld, x0, y0, z0, x1, y1, z1, stop):
         hz = height(fld, x0, y0)
         return max(0.0, hz - min(z0, z1)), max(0.0, max(z0, z1) - hz)
     n = max(1, int(math.ceil(length / (SAMPLE_CELLS * h))))
-    gi0 = (y0 - geo[1]) / h
-    gj0 = (x0 - geo[0]) / h
+    gi0 = (y0 - geo.y0) / h
+    gj0 = (x0 - geo.x0) / h
     dgi = dy / h
     dgj = dx / h
     # Candidate parameters: samples, grid-line crossings, per-cell critical points.
@@ -189,8 +214,8 @@ def line_dev(fld, x0, y0, z0, x1, y1, z1, stop):
     for k in range(1, len(cuts)):
         ta = cuts[k - 1]
         tb = cuts[k]
-        if tb - ta > 1e-12:
-            tc = _bilinear_critical(fld[0], gi0, gj0, dgi, dgj, dz, ta, tb)
+        if tb - ta > INTERVAL_EPS:
+            tc = _bilinear_critical(fld.z_nl, gi0, gj0, dgi, dgj, dz, ta, tb)
             if tc > 0.0:
                 ts.append(tc)
             ts.append(tb)

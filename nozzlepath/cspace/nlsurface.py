@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..surface.zmap import ZMap
+from ..tolerances import GRID_EDGE_EPS
 from ._certify import certify
 from ._pyramid import build_pyramids, envelope_height, kernel_params, search_grid, search_points, search_segment
 from .nozzle import Nozzle
@@ -81,7 +82,7 @@ def bilinear(grid: np.ndarray, zmap: ZMap, x_mm, y_mm) -> np.ndarray:
     x, y = np.broadcast_arrays(np.asarray(x_mm, float), np.asarray(y_mm, float))
     gi, gj = zmap.to_grid(x, y)
     ny, nx = grid.shape
-    eps = 1e-9
+    eps = GRID_EDGE_EPS
     inside = (gi >= -eps) & (gi <= ny - 1 + eps) & (gj >= -eps) & (gj <= nx - 1 + eps)
     gi = np.clip(np.where(inside, gi, 0.0), 0.0, ny - 1)
     gj = np.clip(np.where(inside, gj, 0.0), 0.0, nx - 1)

@@ -23,11 +23,7 @@ from dataclasses import dataclass, fields
 from ..checks import number, parse_pair
 from ..errors import NozzleError
 from ..fileio import read_input
-
-# Footprints are closed; distances are compared in squared grid units with this slack so that
-# samples exactly on a rim (3-4-5 offsets, whole-multiple radii) are in on every code path.
-FOOTPRINT_EPS = 1e-9
-
+from ..tolerances import DIAMETER_EPS_MM
 
 # No part of a printer's nozzle is a metre long; the bound keeps every computation in range.
 MAX_LENGTH_MM = 1000.0
@@ -67,7 +63,7 @@ class Nozzle:
         if self.body_diameter_mm is not None:
             body = _finite("body_diameter", self.body_diameter_mm)
             top = 2 * self.cone_radius_mm
-            if body < top - 1e-12:
+            if body < top - DIAMETER_EPS_MM:
                 raise NozzleError(
                     f"body_diameter must be >= the cone's top diameter {top:.4f} mm "
                     f"(tip_diameter + 2 * cone_height * tan(half_angle)), got {body}"

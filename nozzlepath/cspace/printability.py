@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..checks import number
+from ..tolerances import REL_EPS
 from .nlsurface import NLSurface, envelope_height, nl_surface
 from .nozzle import Nozzle
 
@@ -117,7 +118,7 @@ def limiting_part(nls: NLSurface, i: int, j: int) -> str:
     r = math.hypot(dx[k], dy[k])
     if r <= noz.tip_radius_mm:
         return "tip face"
-    return "cone" if r <= noz.cone_radius_mm * (1 + 1e-12) else "shoulder"
+    return "cone" if r <= noz.cone_radius_mm * (1 + REL_EPS) else "shoulder"
 
 
 def _unreachable(nls: NLSurface, tol: float) -> np.ndarray:

@@ -31,6 +31,7 @@ import numpy as np
 
 from ..errors import GCodeError
 from ..fileio import read_input
+from ..tolerances import ARC_RADIUS_REL_EPS, ARC_SWEEP_EPS_RAD
 
 #: Largest distance between an arc and its chords (mm) when G2/G3 are split into G1 segments.
 ARC_CHORD_TOL_MM = 1e-3
@@ -220,7 +221,7 @@ class _Reader:
                 self.fail(lineno, text, "an arc takes either R or I/J, not both")
             r = w["R"]
             chord = math.hypot(dx, dy)
-            if chord == 0 or abs(r) < chord / 2 * (1 - 1e-9):
+            if chord == 0 or abs(r) < chord / 2 * (1 - ARC_RADIUS_REL_EPS):
                 self.fail(lineno, text, f"arc radius |R| = {abs(r)} mm cannot join points {chord:.6g} mm apart")
             off = math.sqrt(max(r * r - chord * chord / 4, 0.0)) / chord
             # Centre on the left of the chord for a short counter-clockwise arc (R > 0).
@@ -237,9 +238,9 @@ class _Reader:
         a1 = math.atan2(end[1] - cy, end[0] - cx)
         sweep = a1 - a0
         if clockwise:
-            sweep = sweep - 2 * math.pi if sweep >= -1e-12 else sweep
+            sweep = sweep - 2 * math.pi if sweep >= -ARC_SWEEP_EPS_RAD else sweep
         else:
-            sweep = sweep + 2 * math.pi if sweep <= 1e-12 else sweep
+            sweep = sweep + 2 * math.pi if sweep <= ARC_SWEEP_EPS_RAD else sweep
         step = 2 * math.acos(max(1 - ARC_CHORD_TOL_MM / radius, -1.0)) if radius > ARC_CHORD_TOL_MM else math.pi
         n = max(1, math.ceil(abs(sweep) / step))
         if n > MAX_ARC_CHORDS:

@@ -17,6 +17,7 @@ import numpy as np
 from ..errors import GCodeError
 from ..fileio import write_text_atomic
 from ..paths.toolpath import MachineParams, Toolpath
+from ..tolerances import ZROUND_SLACK
 
 XYZ_DECIMALS = 3
 E_DECIMALS = 5
@@ -31,10 +32,10 @@ def _num(value: float, decimals: int) -> str:
 
 
 def _z_up(z: np.ndarray) -> np.ndarray:
-    """Z rounded up to the 0.001 mm grid (a 1e-9 mm slack keeps values already on it)."""
+    """Z rounded up to the 0.001 mm grid (a slack of ZROUND_SLACK thousandths keeps values already on it)."""
     scale = 10**XYZ_DECIMALS
     with np.errstate(over="ignore", invalid="ignore"):  # huge Z become inf, refused by _num
-        return np.ceil(z * scale - 1e-6) / scale
+        return np.ceil(z * scale - ZROUND_SLACK) / scale
 
 
 class _Writer:

@@ -28,10 +28,8 @@ import numba
 import numpy as np
 
 from ..errors import ParameterError
+from ..tolerances import BEAD_EDGE_EPS_MM, REL_EPS
 
-#: Points this close (mm) outside a bead's edge still count as on it, so that grid nodes exactly on an edge
-#: (beads at spacing w whose edges meet on a node) are covered whatever the rounding.
-EDGE_EPS_MM = 1e-9
 #: The share of the w x h rectangle that the two rounded sides leave empty: 1 - pi/4.
 SHAPE_LOSS = 1.0 - math.pi / 4.0
 
@@ -46,7 +44,7 @@ def _check_positive(name, value):
 def _check_shape(width_mm, height_mm):
     w = _check_positive("bead width", width_mm)
     h = _check_positive("bead height", height_mm)
-    if np.any(h > w * (1 + 1e-12)):
+    if np.any(h > w * (1 + REL_EPS)):
         raise ParameterError(
             f"bead height must be in (0, width] (a taller bead is not a rounded rectangle), "
             f"got height {height_mm!r} for width {width_mm!r} mm"
@@ -104,7 +102,7 @@ def bead_height_mm(area_mm2, width_mm):
     w = _check_positive("bead width", width_mm)
     a = np.asarray(area_mm2, dtype=float)
     a_max = math.pi / 4.0 * w * w
-    if not np.all(np.isfinite(a)) or np.any(a < 0) or np.any(a > a_max * (1 + 1e-12)):
+    if not np.all(np.isfinite(a)) or np.any(a < 0) or np.any(a > a_max * (1 + REL_EPS)):
         raise ParameterError(
             f"bead cross-section must be in [0, pi/4 * width^2] = [0, {float(np.max(a_max)):.6g}] mm^2 "
             f"for width {width_mm!r} mm, got {area_mm2!r}"
@@ -119,13 +117,13 @@ def edge_drop_mm(offset_mm, width_mm, height_mm):
 
     0 over the flat middle ``|u| <= (w - h)/2``; on the rounded side ``h/2 - sqrt((h/2)^2 - v^2)`` with
     ``v = |u| - (w - h)/2``, reaching h/2 at the edge ``|u| = w/2``; +inf beyond (no bead; slack
-    :data:`EDGE_EPS_MM`).
+    :data:`nozzlepath.tolerances.BEAD_EDGE_EPS_MM`).
     Scalar and numba-compiled: the rasteriser calls it per grid node; :func:`bead_profile_mm` is the
     vectorised form.
     """
     u = abs(offset_mm)
     half = 0.5 * width_mm
-    if u > half + EDGE_EPS_MM:
+    if u > half + BEAD_EDGE_EPS_MM:
         return np.inf
     r = 0.5 * height_mm
     v = u - (half - r)

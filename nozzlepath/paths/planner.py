@@ -36,6 +36,7 @@ from ..cspace.nozzle import Nozzle
 from ..cspace.printability import check_printability
 from ..errors import ParameterError, SurfaceError, UnprintableError
 from ..surface.zmap import ZMap
+from ..tolerances import LENGTH_EPS_MM, PICK_SNAP_MM
 from .bead import bead_height_mm, max_bead_area_mm2
 from .extrusion import extruder_positions, filament_per_mm
 from .raster import RasterFrame, pass_segments, perimeter_loops, raster_frame
@@ -77,7 +78,7 @@ def _circle_radius(d, z0, z1, z2):
 @numba.njit(cache=True)
 def _rule(fld, u, v, dirn, remaining, lam_max, tol, width):
     """(lambda, R_f, alpha_f, alpha_p) at (u, v); radians; probes stay within ``remaining`` of the feed."""
-    h = fld[6][2]
+    h = fld.geo.h
     d = max(min(0.5 * lam_max, 0.5 * remaining), 0.5 * h)
     x, y = nlfield.frame_xy(fld, u, v)
     z0 = nlfield.height(fld, x, y)
@@ -153,7 +154,7 @@ def _march(fld, u_start, length, v, dirn, lam_max, tol, width, step_min, out_s, 
     breaks = 0
     gmax = 0.0
     fmax = 0.0
-    while length - s > 1e-9:
+    while length - s > LENGTH_EPS_MM:
         lam, _, af, ap = _rule(fld, u_start + dirn * s, v, dirn, length - s, lam_max, tol, width)
         cmin = min(cmin, math.cos(ap))
         ds = max(lam * math.cos(af), step_min)
@@ -168,7 +169,7 @@ def _march(fld, u_start, length, v, dirn, lam_max, tol, width, step_min, out_s, 
             dev = max(g, f)
             if dev <= tol:
                 break
-            if ds <= step_min * (1.0 + 1e-9):
+            if ds <= step_min * (1.0 + LENGTH_EPS_MM):
                 broken = True  # still off by more than tol at the shortest step: a jump of the C-space
                 break
             splits += 1
@@ -233,10 +234,10 @@ class _Walker:
                                        self.step_min, out_s, out_z, out_brk)
         self.splits, self.breaks = self.splits + ns, self.breaks + nb
         self.gouge, self.float = max(self.gouge, g), max(self.float, f)
-        geo = fld[6]
+        geo = fld.geo
         u = start + dirn * out_s[:n]
-        x = geo[3] + u * geo[5] - v * geo[6]
-        y = geo[4] + u * geo[6] + v * geo[5]
+        x = geo.ox + u * geo.cos - v * geo.sin
+        y = geo.oy + u * geo.sin + v * geo.cos
         return np.column_stack((x, y, out_z[:n])), out_brk[:n], cmin
 
     def perimeter(self, loop: np.ndarray) -> list[np.ndarray]:
@@ -320,10 +321,10 @@ def plan(surface, nozzle: Nozzle | None = None, params: PlanParams | None = None
             cmin = min(cmin, c)
             runs += [(r, v, line, "raster") for r in _runs(pts, brk)]
         line += 1
-        if v >= v_max - 1e-9:
+        if v >= v_max - LENGTH_EPS_MM:
             break
         dv = min(params.width_mm * cmin, params.pick_cap_mm(v))
-        v_next = v + dv if v + dv < v_max - 1e-6 else v_max
+        v_next = v + dv if v + dv < v_max - PICK_SNAP_MM else v_max
         min_dv = min(min_dv, v_next - v)
         bar.update(round(v_next, 3) - round(v, 3))
         v = v_next

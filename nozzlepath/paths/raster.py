@@ -14,6 +14,7 @@ from ..cspace import field as nlfield
 from ..cspace.nlsurface import NLSurface
 from ..errors import SurfaceError
 from ..surface.zmap import ZMap
+from ..tolerances import PARALLEL_EPS, PASS_END_INSET_MM
 
 
 @dataclass(frozen=True)
@@ -76,7 +77,7 @@ def pass_segments(nls: NLSurface, frame: RasterFrame, v_mm: float) -> list[tuple
 
     Material is where the design surface's bilinear interpolation exists (all four nodes of the
     cell finite). Exact: the line is cut where it crosses the grid lines and each piece is tested
-    inside its cell; ends are pulled 1e-9 mm inwards so they lie in a material cell.
+    inside its cell; ends are pulled ``PASS_END_INSET_MM`` inwards so they lie in a material cell.
     """
     zm = nls.zmap
     x0, x1, y0, y1 = zm.extent_mm
@@ -85,9 +86,9 @@ def pass_segments(nls: NLSurface, frame: RasterFrame, v_mm: float) -> list[tuple
     lo, hi = float(u_c.min()), float(u_c.max())
     px, py = frame.to_xy(0.0, float(v_mm))  # the line is (px, py) + u (c, s)
     cuts = [np.array([lo, hi])]
-    if abs(c) > 1e-12:
+    if abs(c) > PARALLEL_EPS:
         cuts.append((zm.x_mm - px) / c)
-    if abs(s) > 1e-12:
+    if abs(s) > PARALLEL_EPS:
         cuts.append((zm.y_mm - py) / s)
     u = np.unique(np.clip(np.concatenate(cuts), lo, hi))
     if u.size < 2:
@@ -96,7 +97,7 @@ def pass_segments(nls: NLSurface, frame: RasterFrame, v_mm: float) -> list[tuple
     inside = np.isfinite(nls.design_at(xm, ym)).astype(np.int8)
     flips = np.diff(np.concatenate(([0], inside, [0])))
     starts, ends = np.nonzero(flips == 1)[0], np.nonzero(flips == -1)[0]
-    eps = 1e-9
+    eps = PASS_END_INSET_MM
     return [(float(u[a]) + eps, float(u[b]) - eps) for a, b in zip(starts, ends, strict=True)
             if u[b] - u[a] > 4 * eps]
 

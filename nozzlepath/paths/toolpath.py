@@ -14,6 +14,7 @@ import numpy as np
 
 from ..checks import number, xy_pair
 from ..errors import ParameterError
+from ..tolerances import LENGTH_EPS_MM
 
 PATTERNS = ("oneway", "zigzag", "fall-line")
 EXTRUSION_MODELS = ("paper", "bead")
@@ -118,7 +119,7 @@ class PlanParams:
         """Largest pick spacing the schedule allows at pick coordinate ``v_mm`` (inf without a schedule)."""
         cap = math.inf
         for v_from, spacing in self.pick_schedule_mm or ():
-            if v_mm >= v_from - 1e-9:  # float sums of spacings land a hair short of a round v_from
+            if v_mm >= v_from - LENGTH_EPS_MM:  # float sums of spacings land a hair short of a round v_from
                 cap = spacing
         return cap
 

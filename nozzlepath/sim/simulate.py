@@ -34,8 +34,9 @@ from scipy import ndimage
 from ..checks import number, xy_pair
 from ..errors import GCodeError, ParameterError
 from ..gcode.read import Moves
-from ..paths.bead import EDGE_EPS_MM, bead_height_mm, edge_drop_mm, max_bead_area_mm2
+from ..paths.bead import bead_height_mm, edge_drop_mm, max_bead_area_mm2
 from ..surface.zmap import ZMap
+from ..tolerances import BEAD_EDGE_EPS_MM, LENGTH_EPS_MM
 
 #: Bead width (mm) where neither an option nor a ``;WIDTH:`` annotation gives one: PrusaSlicer's
 #: default for a 0.4 mm nozzle and the planner's default path width.
@@ -126,10 +127,15 @@ class Beads:
     height_source: str
 
 
+def shift_mm(params: SimulationParams) -> np.ndarray:
+    """(3,) machine XYZ of the design frame's origin (grid node (0, 0) at design height 0), mm."""
+    return np.array([params.offset_mm[0], params.offset_mm[1], params.z_offset_mm])
+
+
 def beads_from_moves(moves: Moves, params: SimulationParams) -> Beads:
     """The bead each extruding move lays, mapped onto the grid's frame by ``params``' offsets (module docstring)."""
     idx = np.flatnonzero(moves.extruding)
-    shift = np.array([params.offset_mm[0], params.offset_mm[1], params.z_offset_mm])
+    shift = shift_mm(params)
     start = moves.start_mm[idx] - shift
     end = moves.end_mm[idx] - shift
     if params.bead_width_mm is not None:
@@ -183,7 +189,7 @@ def _rasterise(seg, width, height, prev_dir, next_dir, spacing, top, owner, touc
         x0, y0, z0, x1, y1, z1 = seg[k, 0], seg[k, 1], seg[k, 2], seg[k, 3], seg[k, 4], seg[k, 5]
         w = width[k]
         hb = height[k]
-        half = 0.5 * w + EDGE_EPS_MM
+        half = 0.5 * w + BEAD_EDGE_EPS_MM
         dx = x1 - x0
         dy = y1 - y0
         l2 = dx * dx + dy * dy
@@ -265,7 +271,7 @@ def interior_mask(mask: np.ndarray, spacing_mm: float, margin_mm: float) -> np.n
     [0, 0, 1, 1, 1, 0, 0]
     """
     dist_cells = ndimage.distance_transform_edt(np.pad(mask, 1, constant_values=False))[1:-1, 1:-1]
-    return mask & ((dist_cells - 1.0) * spacing_mm >= margin_mm - 1e-9)
+    return mask & ((dist_cells - 1.0) * spacing_mm >= margin_mm - LENGTH_EPS_MM)
 
 
 def local_peak_to_valley(error_mm: np.ndarray, valid: np.ndarray, window: int) -> np.ndarray:
@@ -319,6 +325,8 @@ class SimulationResult:
         The interior region of the metrics.
     report : dict
         JSON-ready metrics and counts (keys in :func:`simulate`).
+    collision : CollisionResult
+        Per-move penetration and per-bead over-fill (:mod:`nozzlepath.sim.collision`).
     """
 
     height_mm: np.ndarray
@@ -326,10 +334,12 @@ class SimulationResult:
     owner: np.ndarray
     interior: np.ndarray
     report: dict
+    collision: object = None
 
 
-def simulate(moves: Moves, zmap: ZMap, params: SimulationParams | None = None, *, progress: bool = False):
-    """Simulate the print of ``moves`` over the design ``zmap``; the surface it leaves and its error.
+def simulate(moves: Moves, zmap: ZMap, params: SimulationParams | None = None, *, nozzle=None, collision=None,
+             progress: bool = False):
+    """Simulate the print of ``moves`` over the design ``zmap``; the surface it leaves, its error, its collisions.
 
     Report keys: ``moves`` (``total``, ``extruding``, ``retractions``, ``extruded_length_mm``,
     ``top_surface`` and ``top_surface_length_mm``: the moves forming H on the part and their 3-D length,
@@ -337,7 +347,8 @@ def simulate(moves: Moves, zmap: ZMap, params: SimulationParams | None = None, *
     medians, ``height_p5_mm``, ``height_p95_mm``, ``width_source``, ``height_source``, ``overfull_moves``,
     ``filament_mm`` laid, ``unplaced_filament_mm``: filament fed on moves without horizontal motion),
     ``part`` and ``interior`` (:func:`error_metrics`), ``interior_margin_mm``, ``scallop_window_nodes``,
-    ``grid`` (``shape``, ``spacing_mm``), ``params``.
+    ``grid`` (``shape``, ``spacing_mm``), ``params``, and ``collisions``: every move checked against the
+    material laid before it, and the over-extrusion of every bead (:func:`nozzlepath.sim.collision.check_collisions`).
 
     Parameters
     ----------
@@ -346,6 +357,10 @@ def simulate(moves: Moves, zmap: ZMap, params: SimulationParams | None = None, *
     zmap : ZMap
         The design surface S; H is computed on its grid.
     params : SimulationParams, optional
+    nozzle : Nozzle, optional
+        The nozzle whose envelope the collision check uses (default: ``Nozzle()``).
+    collision : CollisionParams, optional
+        Tolerance, travel clearance and over-fill share of the check.
     progress : bool
         tqdm bar on stderr for large files.
 
@@ -402,4 +417,10 @@ def simulate(moves: Moves, zmap: ZMap, params: SimulationParams | None = None, *
             "filament_diameter_mm": params.filament_diameter_mm,
         },
     }
-    return SimulationResult(height, error, owner, interior, report)
+    from ..cspace.nozzle import Nozzle
+    from .collision import check_collisions  # imports this module's rasteriser
+
+    checked = check_collisions(moves, beads, zmap.shape, zmap.spacing_mm, shift_mm(params), nozzle or Nozzle(),
+                               collision, mask=mask, progress=progress)
+    report["collisions"] = checked.report
+    return SimulationResult(height, error, owner, interior, report, checked)

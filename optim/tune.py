@@ -32,6 +32,8 @@ from .scallop import cusp_mm, max_spacing_for_scallop
 __all__ = ["CONSTRAINT_GROUPS", "TuneParams", "TuneResult", "main", "tune"]
 
 DEFAULT_SCALLOP_MM = 0.1
+#: Exit status of ``--plan`` when the planned output misses a tolerance (its G-code and JSON are still written).
+EXIT_TOLERANCES_NOT_MET = 4
 DEFAULT_ANGLE_STEP_DEG = 15.0
 #: Each band's cusp is held under --scallop at this percentile of its cross-slope: the simulator's scallop
 #: is a median over the part, and a band's steepest tenth is where its cusps peak.
@@ -441,16 +443,24 @@ def params_from_args(args) -> TuneParams:
 
 def run(args) -> int:
     """The CLI's work: exit 0, or raise (``run_guarded`` maps errors to exit 2 and 3)."""
-    from nozzlepath.cli.common import EXIT_OK, nozzle_from_args, surface_from_args
+    from nozzlepath.cli.common import (
+        EXIT_OK,
+        nozzle_from_args,
+        require_finite_report,
+        surface_from_args,
+        surface_inputs,
+    )
     from nozzlepath.cli.paths import require_suffix
     from nozzlepath.cspace.nlsurface import nl_surface
     from nozzlepath.cspace.printability import check_printability
     from nozzlepath.errors import UnprintableError
-    from nozzlepath.fileio import write_json_atomic
+    from nozzlepath.fileio import check_outputs, json_bytes, write_outputs
 
     params = params_from_args(args)
     require_suffix(args.json, ".json", "--json")
     require_suffix(args.plan, ".gcode", "--plan")
+    inputs = surface_inputs(args)
+    check_outputs(inputs, {"--json": args.json, "--plan": args.plan})
     nls = nl_surface(surface_from_args(args), nozzle_from_args(args))
     report = check_printability(nls, params.tol_mm, suggest_nozzle=False)
     if not report.printable and not args.allow_unprintable:
@@ -460,14 +470,19 @@ def run(args) -> int:
     out = result.to_dict()
     out["printable"] = bool(report.printable)
     out["unreachable_fraction"] = float(report.unreachable_fraction)
+    check = None
     if args.plan:
         from .verify import verify
 
-        check = verify(result, nls, args.plan, allow_unprintable=args.allow_unprintable, progress=not args.quiet)
+        check = verify(result, nls, allow_unprintable=args.allow_unprintable, progress=not args.quiet)
         print(check.table())
         out.update(check.to_dict())
-    if args.json:
-        write_json_atomic(args.json, out)
+    require_finite_report(out, "--feed, --travel-feed, --clearance, --lambda-cap")
+    write_outputs(inputs, {"--json": (args.json, json_bytes(out)) if args.json else None,
+                           "--plan": (args.plan, check.measured.gcode.encode("utf-8")) if check else None})
+    if check is not None and not check.tolerances_met:
+        print(f"python -m optim.tune: {check.failures()}", file=sys.stderr)
+        return EXIT_TOLERANCES_NOT_MET
     return EXIT_OK
 
 

@@ -145,6 +145,23 @@ class Verification:
     def tolerances_met(self) -> bool:
         return all(ok for _, _, ok in self.tolerances().values())
 
+    def failures(self) -> str:
+        """Which tolerances the planned output misses and by how much ('' when all are met)."""
+        missed = []
+        for name, (value, limit, ok) in self.tolerances().items():
+            if ok:
+                continue
+            if value is None:
+                missed.append(f"{name} could not be measured (no covered interior node), limit {limit:g}")
+            elif limit > 0:
+                over = 100 * (value / limit - 1)
+                missed.append(f"{name} {value:.4g} against the limit {limit:g} ({over:.0f} % over)")
+            else:
+                missed.append(f"{name} {value:g} against the limit {limit:g}")
+        if not missed:
+            return ""
+        return "tolerances not met on the planned output: " + "; ".join(missed)
+
     def to_dict(self) -> dict:
         """The ``actual_*`` keys of ``--json`` (README, section tune)."""
         m, err, tol = self.measured, self.errors(), self.tolerances()

@@ -4,8 +4,16 @@ from __future__ import annotations
 
 from ..cspace.nlsurface import nl_surface
 from ..cspace.printability import DEFAULT_TOL_MM, check_printability, validate_tol
-from ..fileio import write_json_atomic
-from .common import EXIT_OK, EXIT_UNPRINTABLE, add_nozzle_args, add_surface_args, nozzle_from_args, surface_from_args
+from ..fileio import check_outputs, json_bytes, png_bytes, write_outputs
+from .common import (
+    EXIT_OK,
+    EXIT_UNPRINTABLE,
+    add_nozzle_args,
+    add_surface_args,
+    nozzle_from_args,
+    surface_from_args,
+    surface_inputs,
+)
 from .paths import require_suffix
 
 
@@ -28,14 +36,17 @@ def run(args) -> int:
     tol = validate_tol(args.tol)
     require_suffix(args.json, ".json", "--json")
     require_suffix(args.plot, ".png", "--plot")
+    inputs = surface_inputs(args)
+    check_outputs(inputs, {"--json": args.json, "--plot": args.plot})
     zmap = surface_from_args(args)
     nls = nl_surface(zmap, nozzle_from_args(args))
     report = check_printability(nls, tol)
     print(report.summary())
-    if args.json:
-        write_json_atomic(args.json, report.to_dict())
+    figure = None
     if args.plot:
-        from ..plot.check import plot_gap
+        from ..plot.check import gap_figure
 
-        plot_gap(nls, report, args.plot)
+        figure = png_bytes(gap_figure(nls, report))
+    write_outputs(inputs, {"--json": (args.json, json_bytes(report.to_dict())) if args.json else None,
+                           "--plot": (args.plot, figure) if args.plot else None})
     return EXIT_OK if report.printable else EXIT_UNPRINTABLE

@@ -50,6 +50,11 @@ def surface_from_args(args):
     return load_zmap(args.surface, spacing_mm=args.spacing)
 
 
+def surface_inputs(args) -> dict:
+    """The input files of a surface verb: flag -> path (None where not given), for ``fileio.check_outputs``."""
+    return {"SURFACE": args.surface, "--nozzle": getattr(args, "nozzle", None)}
+
+
 def run_guarded(func, args) -> int:
     """Run a verb; turn nozzlepath's refusals into a message on stderr and the documented exit code."""
     try:

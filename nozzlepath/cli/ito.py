@@ -5,8 +5,8 @@ from __future__ import annotations
 import sys
 
 from ..cspace.nlsurface import nl_surface
-from ..fileio import write_npy_atomic
-from .common import add_nozzle_args, add_surface_args, nozzle_from_args, surface_from_args
+from ..fileio import check_outputs, npy_bytes, write_outputs
+from .common import add_nozzle_args, add_surface_args, nozzle_from_args, surface_from_args, surface_inputs
 from .paths import require_suffix
 
 
@@ -25,10 +25,12 @@ def add_parser(sub):
 
 def run(args) -> int:
     require_suffix(args.output, ".npy", "--output")
+    inputs = surface_inputs(args)
+    check_outputs(inputs, {"-o/--output": args.output})
     zmap = surface_from_args(args)
     nozzle = nozzle_from_args(args)
     nls = nl_surface(zmap, nozzle)
-    write_npy_atomic(args.output, nls.z_nl)
+    write_outputs(inputs, {"-o/--output": (args.output, npy_bytes(nls.z_nl))})
     ny, nx = zmap.shape
     print(f"wrote {args.output}: NL-surface {ny} x {nx} at {zmap.spacing_mm:g} mm", file=sys.stderr)
     return 0

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 from ..errors import ParameterError
-from ..fileio import read_input, save_figure_atomic, write_json_atomic, write_text_atomic
+from ..fileio import check_outputs, json_bytes, png_bytes, read_input, write_outputs
 from ..paths.toolpath import EXTRUSION_MODELS, PATTERNS, ExtrusionParams, MachineParams, PlanParams
 from .common import (
     EXIT_OK,
@@ -15,6 +15,7 @@ from .common import (
     parse_xy,
     require_finite_report,
     surface_from_args,
+    surface_inputs,
 )
 from .paths import require_suffix
 
@@ -134,7 +135,8 @@ def _params(args):
     extrusion = ExtrusionParams(model=args.extrusion, flow=args.flow, bead_height_mm=args.bead_height)
     machine = MachineParams(
         feed_mm_min=args.feed, travel_feed_mm_min=args.travel_feed, retract_mm=args.retract,
-        relative_e=args.relative_e, offset_mm=parse_xy(args.offset, "--offset") if args.offset else (0.0, 0.0),
+        relative_e=args.relative_e,
+        offset_mm=parse_xy(args.offset, "--offset") if args.offset is not None else (0.0, 0.0),
         z_offset_mm=args.z_offset, header=_read_text(args.header, "--header"),
         footer=_read_text(args.footer, "--footer"),
     )
@@ -149,6 +151,9 @@ def run(args) -> int:
     require_suffix(args.output, ".gcode", "-o/--output")
     require_suffix(args.json, ".json", "--json")
     require_suffix(args.plot, ".png", "--plot")
+    inputs = dict(surface_inputs(args), **{"--header": args.header, "--footer": args.footer})
+    outputs = {"-o/--output": args.output, "--json": args.json, "--plot": args.plot}
+    check_outputs(inputs, outputs)
     zmap = surface_from_args(args)
     nozzle = nozzle_from_args(args)
     try:
@@ -158,17 +163,14 @@ def run(args) -> int:
     text = gcode_text(toolpath, machine)
     report = toolpath.report(machine)
     require_finite_report(report, "--feed, --travel-feed, --retract, --clearance")
-    fig = None
+    figure = None
     if args.plot:
         from ..plot.plan import plot_plan
 
-        fig = plot_plan(toolpath, zmap)
-
-    write_text_atomic(args.output, text)
-    if args.json:
-        write_json_atomic(args.json, report)
-    if fig is not None:
-        save_figure_atomic(fig, args.plot)
+        figure = png_bytes(plot_plan(toolpath, zmap))
+    write_outputs(inputs, {"-o/--output": (args.output, text.encode("utf-8")),
+                           "--json": (args.json, json_bytes(report)) if args.json else None,
+                           "--plot": (args.plot, figure) if args.plot else None})
     r = report
     print(f"planned {r['n_passes']} passes on {r['n_lines']} raster lines, {r['n_points']} NL-points; "
           f"extrude {r['extrude_length_mm']:.1f} mm, travel {r['travel_length_mm']:.1f} mm, "

@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 import sys
 
-from ..fileio import save_figure_atomic, write_json_atomic, write_npy_atomic
+from ..fileio import check_outputs, json_bytes, npy_bytes, png_bytes, write_outputs
 from ..gcode.read import read_gcode
 from ..sim.simulate import DEFAULT_BEAD_WIDTH_MM, INTERIOR_MARGIN_MM, SimulationParams, simulate
 from ..surface.zmap import load_zmap
@@ -73,6 +73,8 @@ def run(args) -> int:
     require_suffix(args.json, ".json", "--json")
     require_suffix(args.plot, ".png", "--plot")
     require_suffix(args.heightmap, ".npy", "--heightmap")
+    inputs = {"GCODE": args.gcode, "--surface": args.surface}
+    check_outputs(inputs, {"--json": args.json, "--plot": args.plot, "--heightmap": args.heightmap})
     zmap = load_zmap(args.surface, spacing_mm=args.spacing)
     progress = not args.quiet and sys.stderr.isatty()
     moves = read_gcode(args.gcode, progress=progress)
@@ -82,16 +84,13 @@ def run(args) -> int:
     if report["part"]["rms_mm"] is None:
         print("nozzlepath: warning: no bead covers the design's grid; check --offset (the G-code X,Y of grid "
               "node (0,0)) and --spacing", file=sys.stderr)
-    fig = None
+    figure = None
     if args.plot:  # drawn before any file is written
         from ..plot.simulate import simulation_figure
 
-        fig = simulation_figure(zmap, result, title=os.path.basename(args.gcode))
-    if args.json:
-        write_json_atomic(args.json, report)
-    if args.heightmap:
-        write_npy_atomic(args.heightmap, result.height_mm)
-    if fig is not None:
-        save_figure_atomic(fig, args.plot)
+        figure = png_bytes(simulation_figure(zmap, result, title=os.path.basename(args.gcode)))
+    write_outputs(inputs, {"--json": (args.json, json_bytes(report)) if args.json else None,
+                           "--heightmap": (args.heightmap, npy_bytes(result.height_mm)) if args.heightmap else None,
+                           "--plot": (args.plot, figure) if args.plot else None})
     print(_summary(report))
     return EXIT_OK

@@ -10,6 +10,11 @@ from ..fileio import save_figure_atomic
 
 def plot_gap(nls, report, path) -> None:
     """Write a PNG: S, z_NL and G = z_NL - S side by side, unreachable cells outlined."""
+    save_figure_atomic(gap_figure(nls, report), path)
+
+
+def gap_figure(nls, report):
+    """The figure of :func:`plot_gap` (a matplotlib Figure, not saved)."""
     from matplotlib.figure import Figure  # no pyplot: the caller's backend stays as it is
 
     zm = nls.zmap
@@ -37,4 +42,4 @@ def plot_gap(nls, report, path) -> None:
     for ax in axes:
         ax.set_xlabel("x (mm)")
         ax.set_ylabel("y (mm)")
-    save_figure_atomic(fig, path)
+    return fig

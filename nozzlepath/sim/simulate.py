@@ -421,6 +421,6 @@ def simulate(moves: Moves, zmap: ZMap, params: SimulationParams | None = None, *
     from .collision import check_collisions  # imports this module's rasteriser
 
     checked = check_collisions(moves, beads, zmap.shape, zmap.spacing_mm, shift_mm(params), nozzle or Nozzle(),
-                               collision, mask=mask, progress=progress)
+                               collision, mask=mask, owner=owner, progress=progress)
     report["collisions"] = checked.report
     return SimulationResult(height, error, owner, interior, report, checked)

@@ -1,0 +1,217 @@
+"""The conformal skin of a whole part: N shells on S - (N - j) h_skin, each planned on its own C-space.
+
+Shell j's surface S_j = S - (N - j) * h_skin lies above everything printed before it (the planar
+body, the shells below, its own earlier beads), so the NL-surface of S_j with the full nozzle
+(cone, shoulder, block) is an exact obstacle field for it: every NL-point and NL-line on it is
+collision-free. The raster passes come from the planner (:func:`nozzlepath.paths.planner.plan`),
+the perimeters are the part's outline inset by w/2 + i w, draped on the NL-surface with the
+planner's line check (:func:`nozzlepath.paths.planner.line_deviation`).
+
+Each straight NL-line is then cut where the bead under it changes: where the floor steps (the
+planar layers' edges under the lowest shell) and where the shell stops being printed (thinner
+than the smallest bead: left to the shell above). Pieces of a straight line are pieces of a
+checked line, so cutting keeps every guarantee. Each piece's bead height is the shell's local
+thickness at its middle (:meth:`nozzlepath.paths.body.Staircase.shell_height_mm`), clamped to
+the bead range; its filament follows from the bead model.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from shapely.geometry import LineString
+
+from ..cspace.nlsurface import NLSurface, bilinear
+from ..surface.zmap import ZMap
+from .body import Staircase
+from .planner import line_deviation
+from .raster import raster_frame
+from .runs import Run
+
+#: Transitions along a line are located to the sampling step / 2**BISECT_STEPS.
+BISECT_STEPS = 12
+#: Pieces shorter than this (mm) are not cut off a line: their extrusion would be below the G-code's E resolution.
+MIN_PIECE_MM = 0.02
+
+
+def shell_zmap(zmap: ZMap, stair: Staircase, shell: int) -> ZMap:
+    """The Z-map of shell ``shell``'s surface, S - (N - j) h_skin (NaN kept)."""
+    return ZMap(zmap.z - stair.shell_offset_mm(shell), zmap.spacing_mm, zmap.origin_mm)
+
+
+@dataclass(frozen=True)
+class BeadRule:
+    """The bead under shell ``shell``: the staircase, the layer tops and the design Z-map."""
+
+    zmap: ZMap
+    stair: Staircase
+    tops_mm: np.ndarray
+    shell: int
+
+    def at(self, x_mm, y_mm):
+        """(height_mm, kind) of the shell at XY points (:meth:`Staircase.shell_height_mm`); height NaN off the part."""
+        s = bilinear(self.zmap.z, self.zmap, x_mm, y_mm)
+        return self.stair.shell_height_mm(s, self.tops_mm, self.shell)
+
+    def key(self, x_mm, y_mm):
+        """An int64 that changes exactly where the bead changes kind: the floor's kind, or -1 where not printed."""
+        t, kind = self.at(x_mm, y_mm)
+        with np.errstate(invalid="ignore"):
+            printed = np.isfinite(t) & (t >= self.stair.min_bead_mm)
+        return np.where(printed, kind, -1)
+
+
+def pick_schedule(zmap: ZMap, angle_deg: float, width_mm: float, perimeters: int, spacing_mm: float) -> tuple:
+    """The planner's pick schedule for a shell: passes that start and end against the innermost perimeter.
+
+    The planner's first pass runs along the part's edge (v = 0) and every later one at most the
+    schedule's spacing further. Here the passes step evenly (at most ``spacing_mm``) from the edge to
+    ``first``, one bead spacing inside the innermost perimeter's centre line (the passes before it
+    are clipped away with the perimeters' band), then evenly from there to the mirror of ``first`` at
+    the far edge, so edges along the raster get no gap on either side (wherever the cross slope
+    does not tighten the spacing further). Returns ``((0, s0), (first, s1))``, mm.
+    """
+    _, _, v_max = raster_frame(zmap, angle_deg)
+    first = max(perimeters - 0.5, 0.0) * width_mm + (spacing_mm if perimeters else 0.5 * spacing_mm)
+    span = v_max - 2.0 * first
+    if span <= 0:
+        return ((0.0, spacing_mm),)
+    s0 = first / math.ceil(first / spacing_mm - 1e-9)
+    return ((0.0, s0), (first - 1e-6, span / math.ceil(span / spacing_mm - 1e-9)))
+
+
+def split_line(points_mm: np.ndarray, rule: BeadRule, sample_mm: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Cut an NL-polyline where its bead changes; the printed pieces as ``(points (m, 3), heights (m - 1,))``.
+
+    Each segment is sampled at most ``sample_mm`` apart; where the key of :meth:`BeadRule.key`
+    changes between samples, the change is located by bisection and a point inserted there on
+    the straight segment. Pieces whose key is -1 are not printed (the run breaks).
+    """
+    p = np.asarray(points_mm, dtype=np.float64)
+    a, b = p[:-1], p[1:]
+    n_seg = np.maximum(1, np.ceil(np.hypot(*(b - a)[:, :2].T) / sample_mm).astype(np.int64))
+    seg = np.repeat(np.arange(len(a)), n_seg + 1)
+    t = np.concatenate([np.linspace(0.0, 1.0, k + 1) for k in n_seg])
+    xy = a[seg, :2] + t[:, None] * (b - a)[seg, :2]
+    key = rule.key(xy[:, 0], xy[:, 1])
+    same_seg = seg[1:] == seg[:-1]
+    change = np.flatnonzero(same_seg & (key[1:] != key[:-1]))
+    lo, hi = t[change], t[change + 1]
+    k_lo = key[change]
+    s_idx = seg[change]
+    for _ in range(BISECT_STEPS):
+        mid = 0.5 * (lo + hi)
+        q = a[s_idx, :2] + mid[:, None] * (b - a)[s_idx, :2]
+        left = rule.key(q[:, 0], q[:, 1]) == k_lo
+        lo, hi = np.where(left, mid, lo), np.where(left, hi, mid)
+    # Boundaries: every segment's start, its cuts, and the polyline's end, in order along it.
+    bs = np.concatenate((np.arange(len(a)), s_idx, [len(a) - 1]))
+    bt = np.concatenate((np.zeros(len(a)), 0.5 * (lo + hi), [1.0]))
+    cut = np.concatenate((np.zeros(len(a), bool), np.ones(len(s_idx), bool), [False]))
+    order = np.lexsort((bt, bs))
+    bs, bt, cut = bs[order], bt[order], cut[order]
+    # A cut closer than MIN_PIECE_MM to the boundary before or after it goes (a sliver of a segment).
+    gap = np.hypot(*np.diff(a[bs, :2] + bt[:, None] * (b - a)[bs, :2], axis=0).T)
+    short = np.zeros(len(bs), bool)
+    short[1:] |= gap < MIN_PIECE_MM
+    short[:-1] |= gap < MIN_PIECE_MM
+    keep = ~(cut & short)
+    bs, bt = bs[keep], bt[keep]
+    pts = a[bs] + bt[:, None] * (b - a)[bs]
+    mids = 0.5 * (pts[:-1] + pts[1:])
+    h, _ = rule.at(mids[:, 0], mids[:, 1])
+    with np.errstate(invalid="ignore"):
+        printed = np.isfinite(h) & (h >= rule.stair.min_bead_mm)
+    edges = np.diff(np.concatenate(([0], printed.astype(np.int8), [0])))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    h = np.clip(h, rule.stair.min_bead_mm, rule.stair.max_bead_mm)
+    return [(pts[i0:i1 + 1], h[i0:i1]) for i0, i1 in zip(starts.tolist(), ends.tolist(), strict=True)]
+
+
+def clip_polyline(points_mm: np.ndarray, area) -> list[np.ndarray]:
+    """The pieces of a 3-D polyline whose XY lies inside ``area`` (shapely), z interpolated along it (mm)."""
+    p = np.asarray(points_mm, dtype=np.float64)
+    line = LineString(p[:, :2])
+    cut = line.intersection(area)
+    dist = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(p[:, :2], axis=0).T))))
+    spans = []
+    for g in getattr(cut, "geoms", [cut]):
+        if isinstance(g, LineString) and g.length > 1e-9:
+            c = np.asarray(g.coords)
+            d0, d1 = line.project(shapely.Point(c[0])), line.project(shapely.Point(c[-1]))
+            spans.append((min(d0, d1), max(d0, d1)))
+    out = []
+    for d0, d1 in sorted(spans):
+        inner = np.flatnonzero((dist > d0 + 1e-9) & (dist < d1 - 1e-9))
+        ds = np.concatenate(([d0], dist[inner], [d1]))
+        out.append(np.column_stack([np.interp(ds, dist, p[:, c]) for c in range(3)]))
+    return out
+
+
+def drape(nls: NLSurface, xy_mm: np.ndarray, tol_mm: float, step_mm: float) -> list[np.ndarray]:
+    """An XY polyline laid on the NL-surface: NL-points at most ``step_mm`` apart, every NL-line within tol.
+
+    Heights are ``NLSurface.height_at``; a line off by more than ``tol_mm``
+    (:func:`~nozzlepath.paths.planner.line_deviation`) is halved, down to a quarter of the grid
+    spacing; one still off there crosses a jump of the C-space and is not printed (the polyline
+    breaks, a travel lifts over it). Returns the printable (m, 3) pieces, mm.
+    """
+    xy = np.asarray(xy_mm, dtype=np.float64)
+    pts = [xy[0]]
+    for p, q in zip(xy[:-1], xy[1:], strict=True):
+        n = max(1, math.ceil(float(np.hypot(*(q - p))) / step_mm))
+        pts.extend(p + (q - p) * (k / n) for k in range(1, n + 1))
+    xy = np.array(pts)
+    z = nls.height_at(xy[:, 0], xy[:, 1])
+    min_len = 0.25 * nls.zmap.spacing_mm
+    pieces, cur = [], [np.array((*xy[0], z[0]))]
+    for k in range(len(xy) - 1):
+        stack = [(np.array((*xy[k], z[k])), np.array((*xy[k + 1], z[k + 1])))]
+        while stack:
+            p0, p1 = stack.pop()
+            ok = np.isfinite(p0[2]) and np.isfinite(p1[2])
+            if ok and max(line_deviation(nls, p0, p1, stop_mm=tol_mm)) <= tol_mm:
+                if len(cur) == 0:
+                    cur = [p0]
+                cur.append(p1)
+                continue
+            if ok and np.hypot(*(p1[:2] - p0[:2])) > 2 * min_len:
+                m = 0.5 * (p0[:2] + p1[:2])
+                pm = np.array((*m, float(nls.height_at(m[0], m[1]))))
+                stack += [(pm, p1), (p0, pm)]
+                continue
+            if len(cur) > 1:
+                pieces.append(np.array(cur))
+            cur = []
+    if len(cur) > 1:
+        pieces.append(np.array(cur))
+    return pieces
+
+
+def shell_runs(rasters, rings, nls: NLSurface, rule: BeadRule, fill_area, *, width_mm: float, tol_mm: float,
+               feature: str, start_xy) -> list[Run]:
+    """Runs of one shell: its perimeters (``rings``: XY loops, draped on ``nls``), then the planner's ``rasters``.
+
+    ``rasters`` are the planner's NL-polylines (its passes' points), clipped to ``fill_area``;
+    everything is cut by :func:`split_line` where the bead under it changes.
+    """
+    sample = 0.25 * rule.zmap.spacing_mm
+    runs = []
+    pos = np.asarray(start_xy, dtype=float)
+    for xy in rings:
+        ring = xy[:-1]
+        k = int(np.argmin(np.hypot(ring[:, 0] - pos[0], ring[:, 1] - pos[1])))
+        ring = np.roll(ring, -k, axis=0)
+        ring = np.vstack((ring, ring[:1]))
+        for piece in drape(nls, ring, tol_mm, step_mm=1.0):
+            for q, h in split_line(piece, rule, sample):
+                runs.append(Run(q, h, width_mm, "skin_perimeter", layer=-1, shell=rule.shell))
+                pos = q[-1, :2]
+    for pts in rasters:
+        for piece in clip_polyline(pts, fill_area):
+            for q, h in split_line(piece, rule, sample):
+                runs.append(Run(q, h, width_mm, feature, layer=-1, shell=rule.shell))
+    return runs

@@ -1,0 +1,302 @@
+"""The whole part: a planar body under conformal non-planar skin shells, as one typed, collision-free toolpath.
+
+The part is the solid between the bed (z = 0) and the design surface S over the Z-map's
+material. :func:`slice_part` prints the planar layers (:mod:`nozzlepath.paths.body`) bottom up,
+then the shells (:mod:`nozzlepath.paths.shells`) from the lowest to the top one, and joins the
+runs by travels that clear everything printed before them:
+
+* over the planar body, up to the highest layer printed so far (or the next layer) plus the
+  z-hop: all material lies at or below that height, so the tip, cone and block clear it;
+* to and on shell j, the exact supremum of shell j's C-space along the move plus the clearance
+  (:func:`nozzlepath.paths.travel.travel_between`): everything printed lies at or below S_j.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, field
+
+import numpy as np
+from shapely.geometry import Polygon
+from tqdm import tqdm
+
+from ..checks import number
+from ..cspace.nlsurface import nl_surface
+from ..cspace.nozzle import Nozzle
+from ..errors import ParameterError, SurfaceError
+from ..surface.zmap import ZMap
+from .bead import extrusion_spacing_mm
+from .body import LayerPlan, Staircase, infill_area, layer_runs, perimeter_rings, planar_travel, polygons, region
+from .planner import plan
+from .runs import FEATURES, Run, polyline_mm
+from .shells import BeadRule, pick_schedule, shell_runs, shell_zmap
+from .toolpath import Pass, PlanParams
+from .travel import approach, lift_off, travel_between
+
+TOP_PATTERNS = ("raster",)
+
+
+@dataclass(frozen=True)
+class SliceParams:
+    """Everything :func:`slice_part` needs besides the surface and the nozzle (mm, degrees, percent).
+
+    Parameters
+    ----------
+    stair : Staircase
+        Layer heights and the skin (shells, their thickness and bead range).
+    layers : LayerPlan
+        Width, perimeters, infill and solid layers of the planar body (and the shells' width and perimeters).
+    lambda_max_mm, tol_mm : float
+        The shells' planner: largest step between NL-points and the chord / line-check tolerance (> 0).
+    reach_tol_mm : float or None
+        Largest tip-to-design gap the printability check accepts (> 0); None: ``tol_mm``.
+    skin_angle_deg : float
+        Raster direction of the top shell; the shells below alternate by 90 degrees.
+    top_pattern : str
+        Pattern of the top shell (:data:`TOP_PATTERNS`).
+    allow_unprintable : bool
+        Print the shells on their NL-surfaces even where the nozzle cannot reach the design.
+    z_hop_mm : float
+        Travel height (> 0) above everything printed along a travel.
+    """
+
+    stair: Staircase = field(default_factory=Staircase)
+    layers: LayerPlan = field(default_factory=LayerPlan)
+    lambda_max_mm: float = 2.0
+    tol_mm: float = 0.01
+    reach_tol_mm: float | None = None
+    skin_angle_deg: float = 0.0
+    top_pattern: str = "raster"
+    allow_unprintable: bool = False
+    z_hop_mm: float = 0.4
+
+    def __post_init__(self):
+        s = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
+        if not isinstance(self.stair, Staircase) or not isinstance(self.layers, LayerPlan):
+            raise ParameterError("stair must be a Staircase and layers a LayerPlan")
+        s("lambda_max_mm", number("lambda_max_mm", self.lambda_max_mm, low=0.0, low_open=True))
+        s("tol_mm", number("tol_mm", self.tol_mm, low=0.0, low_open=True))
+        if self.reach_tol_mm is not None:
+            s("reach_tol_mm", number("reach_tol_mm", self.reach_tol_mm, low=0.0, low_open=True))
+        s("skin_angle_deg", number("skin_angle_deg", self.skin_angle_deg))
+        if self.top_pattern not in TOP_PATTERNS:
+            raise ParameterError(f"top_pattern must be one of {TOP_PATTERNS}, got {self.top_pattern!r}")
+        if not isinstance(self.allow_unprintable, bool):
+            raise ParameterError(f"allow_unprintable must be True or False, got {self.allow_unprintable!r}")
+        s("z_hop_mm", number("z_hop_mm", self.z_hop_mm, low=0.0, low_open=True))
+        if self.layers.width_mm < self.stair.max_bead_mm:
+            raise ParameterError(f"max_bead_height_mm ({self.stair.max_bead_mm:g}) must not exceed the bead width "
+                                 f"width_mm ({self.layers.width_mm:g}): a bead cannot be taller than wide")
+        if self.layers.width_mm < max(self.stair.first_layer_mm, self.stair.layer_mm):
+            raise ParameterError("layer heights must not exceed the bead width width_mm "
+                                 f"({self.layers.width_mm:g}), got {self.stair.first_layer_mm:g} and "
+                                 f"{self.stair.layer_mm:g}")
+
+    def shell_angle_deg(self, shell: int) -> float:
+        """Raster direction of shell ``shell`` (1..N): the top's, turned 90 degrees on every shell below."""
+        return self.skin_angle_deg + 90.0 * ((self.stair.skin_layers - shell) % 2)
+
+
+@dataclass(frozen=True)
+class SlicedPart:
+    """A sliced whole part: typed runs and the travels between them.
+
+    ``passes`` are the runs as the G-code writer takes them (:class:`~nozzlepath.paths.toolpath.Pass`
+    with absolute E, feature, layer, shell, width and per-segment height), so
+    ``nozzlepath.gcode.write.gcode_text(part, ...)`` writes the part.
+
+    ``travels[0]`` comes down from the safe height to the first run, ``travels[k]`` joins run k-1 to
+    run k, ``travels[-1]`` lifts off the last run; each an (m, 3) polyline, mm.
+    """
+
+    runs: tuple
+    travels: tuple
+    origin_mm: tuple[float, float]
+    safe_z_mm: float
+    layer_tops_mm: tuple
+    n_shells: int
+    printable: bool
+    unreachable_fraction: float
+    clamped_segments: int
+    params: SliceParams
+    passes: tuple = field(repr=False)
+
+    @property
+    def n_layers(self) -> int:
+        return len(self.layer_tops_mm)
+
+    def filament_mm(self, nozzle: Nozzle) -> float:
+        return float(sum(r.filament_mm(nozzle.filament_diameter_mm).sum() for r in self.runs))
+
+    def by_feature(self, nozzle: Nozzle) -> dict:
+        """Per feature: runs, segments, extruded length (mm) and filament (mm)."""
+        out = {}
+        for f in FEATURES:
+            rs = [r for r in self.runs if r.feature == f]
+            if rs:
+                out[f] = {"runs": len(rs), "moves": int(sum(len(r.height_mm) for r in rs)),
+                          "extruded_length_mm": float(sum(r.length_mm for r in rs)),
+                          "filament_mm": float(sum(r.filament_mm(nozzle.filament_diameter_mm).sum() for r in rs))}
+        return out
+
+
+def _check_size(zmap: ZMap, stair: Staircase) -> np.ndarray:
+    if np.nanmin(zmap.z) < 0:
+        raise SurfaceError(f"the part lies between the bed (z = 0) and the surface, but the surface goes down to "
+                           f"{float(np.nanmin(zmap.z)):g} mm: shift it up (all heights >= 0)")
+    tops = stair.tops_mm(float(np.nanmax(zmap.z)))
+    if tops.size > 100_000:
+        raise ParameterError(f"layer_height_mm = {stair.layer_mm:g} needs {tops.size} layers for a part "
+                             f"{float(np.nanmax(zmap.z)):g} mm tall; at most 100000 (heights are in mm)")
+    return tops
+
+
+class _Joiner:
+    """Collects runs in print order and the travel in front of each."""
+
+    def __init__(self, hop_mm: float):
+        self.hop = hop_mm
+        self.runs: list[Run] = []
+        self.travels: list[np.ndarray] = []
+        self.top = 0.0
+
+    def add_planar(self, runs):
+        for r in runs:
+            if self.runs:
+                self.travels.append(planar_travel(self.runs[-1].points[-1], r.points[0], self.top, self.hop))
+            self.runs.append(r)
+            self.top = max(self.top, float(r.points[:, 2].max()))
+
+    def add_shell(self, runs, nls):
+        for r in runs:
+            if self.runs:
+                self.travels.append(travel_between(nls, self.runs[-1].points[-1], r.points[0], self.hop))
+            self.runs.append(r)
+
+
+def slice_part(zmap: ZMap, nozzle: Nozzle | None = None, params: SliceParams | None = None, *,
+               progress: bool = False) -> SlicedPart:
+    """Slice the solid between the bed and ``zmap`` into planar layers and conformal shells.
+
+    Raises
+    ------
+    UnprintableError
+        The nozzle cannot reach the top surface (``check``'s verdict) and ``allow_unprintable`` is False.
+    SurfaceError, ParameterError
+        A surface below the bed, too many layers, or a part too small to print.
+    """
+    nozzle = nozzle or Nozzle()
+    params = params or SliceParams()
+    stair, lp = params.stair, params.layers
+    tops = _check_size(zmap, stair)
+    n = stair.skin_layers
+    bar = tqdm(total=len(tops) + n, unit="layer", desc="slice", file=sys.stderr,
+               disable=not (progress and sys.stderr.isatty()))
+
+    # The shells first as far as the C-space goes: an unprintable top is refused before any other work.
+    nls = {j: nl_surface(shell_zmap(zmap, stair, j), nozzle) for j in range(n, 0, -1)}
+    shell_plans, printable, unreachable = {}, True, 0.0
+    cap = float(extrusion_spacing_mm(lp.width_mm, stair.skin_mm))
+    for j in range(n, 0, -1):
+        angle = params.shell_angle_deg(j)
+        pp = PlanParams(width_mm=lp.width_mm, lambda_max_mm=params.lambda_max_mm, tol_mm=params.tol_mm,
+                        angle_deg=angle, pattern="zigzag",
+                        pick_schedule_mm=pick_schedule(zmap, angle, lp.width_mm, lp.perimeters, cap),
+                        allow_unprintable=params.allow_unprintable or j < n, clearance_mm=params.z_hop_mm,
+                        reach_tol_mm=params.reach_tol_mm, perimeters=False)
+        tp = plan(nls[j], params=pp)
+        shell_plans[j] = [p.points for p in tp.passes]
+        if j == n:
+            printable, unreachable = tp.printable, tp.unreachable_fraction
+
+    join = _Joiner(params.z_hop_mm)
+    pos = np.array(zmap.origin_mm, dtype=float)
+    regions = [region(zmap, stair.layer_field(zmap.z, tops, k)) for k in range(len(tops))]
+    regions = [r for r in regions if not r.is_empty]  # nested: empty regions are the top ones
+    for k, area in enumerate(regions):
+        above = regions[k + lp.support_layers] if k + lp.support_layers < len(regions) else Polygon()
+        h = stair.first_layer_mm if k == 0 else stair.layer_mm
+        runs = layer_runs(k, float(tops[k]), h, area, above, lp, pos)
+        join.add_planar(runs)
+        if join.runs:
+            pos = join.runs[-1].points[-1, :2]
+        bar.update(1)
+    tops = tops[:len(regions)]
+
+    outline = region(zmap, np.ones(zmap.shape))
+    rings = [xy for poly in polygons(outline) for xy, _ in perimeter_rings(poly, lp.width_mm, lp.perimeters)]
+    fill = infill_area(outline, lp.width_mm, lp.perimeters)
+    clamped = 0
+    for j in range(1, n + 1):
+        rule = BeadRule(zmap, stair, tops, j)
+        feature = "top_skin" if j == n else "skin"
+        runs = shell_runs(shell_plans[j], rings, nls[j], rule, fill, width_mm=lp.width_mm, tol_mm=params.tol_mm,
+                          feature=feature, start_xy=pos)
+        clamped += _count_clamped(runs, rule, stair)
+        join.add_shell(runs, nls[j])
+        if join.runs:
+            pos = join.runs[-1].points[-1, :2]
+        bar.update(1)
+    bar.close()
+    if not join.runs:
+        raise SurfaceError("nothing to print: the part is smaller than a bead")
+    safe_z = float(np.nanmax(nls[n].z_nl)) + params.z_hop_mm
+    travels = [approach(join.runs[0].points[0], safe_z), *join.travels, lift_off(join.runs[-1].points[-1], safe_z)]
+    return SlicedPart(runs=tuple(join.runs), travels=tuple(travels), origin_mm=zmap.origin_mm, safe_z_mm=safe_z,
+                      layer_tops_mm=tuple(float(t) for t in tops), n_shells=n, printable=bool(printable),
+                      unreachable_fraction=float(unreachable), clamped_segments=clamped, params=params,
+                      passes=_passes(join.runs, nozzle))
+
+
+def _passes(runs, nozzle: Nozzle) -> tuple:
+    """The runs as the writer's typed passes, E absolute from 0 over the whole part."""
+    out, e = [], 0.0
+    for k, r in enumerate(runs):
+        ev = e + np.concatenate(([0.0], np.cumsum(r.filament_mm(nozzle.filament_diameter_mm))))
+        out.append(Pass(r.points, ev, float("nan"), k, kind=r.feature, feature=r.feature, layer=r.layer,
+                        shell=r.shell, width_mm=r.width_mm, height_mm=r.height_mm))
+        e = float(ev[-1])
+    return tuple(out)
+
+
+def _count_clamped(runs, rule, stair) -> int:
+    """Shell segments whose local thickness was above the largest bead (clamped to it)."""
+    count = 0
+    for r in runs:
+        mid = 0.5 * (r.points[:-1] + r.points[1:])
+        t, _ = rule.at(mid[:, 0], mid[:, 1])
+        count += int(np.count_nonzero(t > stair.max_bead_mm + 1e-9))
+    return count
+
+
+def report(part: SlicedPart, nozzle: Nozzle, *, feed_mm_min: float, travel_feed_mm_min: float,
+           retract_mm: float, retract_feed_mm_min: float) -> dict:
+    """The ``--json`` report (README, section slice): plain Python values."""
+    extrude = float(sum(r.length_mm for r in part.runs))
+    travel = float(sum(polyline_mm(t) for t in part.travels))
+    moves_extruding = int(sum(len(r.height_mm) for r in part.runs))
+    moves_travel = int(sum(len(t) - 1 for t in part.travels))
+    n_retract = max(len(part.runs) - 1, 0) if retract_mm > 0 else 0
+    t_min = extrude / feed_mm_min + travel / travel_feed_mm_min + 2 * retract_mm * n_retract / retract_feed_mm_min
+    heights = np.concatenate([r.height_mm for r in part.runs if r.shell > 0] or [np.zeros(0)])
+    return {
+        "layers": part.n_layers,
+        "layer_tops_mm": [part.layer_tops_mm[0], part.layer_tops_mm[-1]] if part.n_layers else [],
+        "shells": part.n_shells,
+        "runs": len(part.runs),
+        "features": part.by_feature(nozzle),
+        "extruded_length_mm": extrude,
+        "travel_length_mm": travel,
+        "filament_mm": part.filament_mm(nozzle),
+        "moves": {"extruding": moves_extruding, "travel": moves_travel, "total": moves_extruding + moves_travel},
+        "retractions": n_retract,
+        "est_print_time_s": 60.0 * t_min,
+        "shell_bead_height_mm": ({"min": float(heights.min()), "max": float(heights.max()),
+                                  "median": float(np.median(heights))} if heights.size else None),
+        "clamped_segments": part.clamped_segments,
+        "printable": part.printable,
+        "unreachable_fraction": part.unreachable_fraction,
+        "safe_z_mm": part.safe_z_mm,
+    }
+
+

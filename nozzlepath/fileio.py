@@ -29,6 +29,7 @@ import os
 import stat
 import tempfile
 import time
+import zipfile
 
 import numpy as np
 
@@ -260,6 +261,15 @@ def json_bytes(obj) -> bytes:
 def npy_bytes(array) -> bytes:
     buf = io.BytesIO()
     np.save(buf, np.asarray(array), allow_pickle=False)
+    return buf.getvalue()
+
+
+def npz_bytes(**arrays) -> bytes:
+    """An uncompressed ``.npz`` (as ``np.savez``) with fixed member dates, so equal arrays give equal bytes."""
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_STORED) as zf:
+        for name in sorted(arrays):
+            zf.writestr(zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0)), npy_bytes(arrays[name]))
     return buf.getvalue()
 
 

@@ -5,21 +5,43 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import warnings
 
 from ..checks import parse_pair
 from ..cspace.nozzle import Nozzle, load_nozzle, nozzle_from_mapping
-from ..errors import NozzlePathError, ParameterError, UnprintableError
-from ..surface.zmap import load_zmap
+from ..errors import NozzlePathError, ParameterError, SurfaceWarning, UnprintableError
+from ..surface.load import load_surface
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_UNPRINTABLE = 0, 2, 3
 
 
-def add_surface_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("surface", help="design surface: .npy (2-D heights, mm) or .npz (keys z, spacing, origin)")
-    p.add_argument(
-        "--spacing", type=float, default=None, metavar="MM",
-        help="grid spacing of a .npy Z-map in mm (default 0.1; overrides an .npz's own)",
-    )
+_SURFACE_HELP = ("design surface: Z-map .npy (2-D heights, mm) or .npz (keys z, spacing, origin), mesh (.stl .3mf "
+                 ".obj .ply .off) or height image (.png .tif .tiff)")
+
+
+def add_surface_args(p: argparse.ArgumentParser, flag: str | None = None) -> None:
+    """The surface input (positional, or the option ``flag``) and the flags that turn a mesh or image into a Z-map."""
+    if flag is None:
+        p.add_argument("surface", help=_SURFACE_HELP)
+    else:
+        p.add_argument(flag, dest="surface", required=True, help=_SURFACE_HELP)
+    g = p.add_argument_group("surface input (README: inputs)")
+    g.add_argument("--spacing", type=float, metavar="MM",
+                   help="grid spacing in mm: of a .npy (default 0.1; overrides an .npz's own) or a mesh's Z-map")
+    g.add_argument("--origin", metavar="X,Y", help="place grid node (0, 0) at X,Y mm (default: the input's own)")
+    g.add_argument("--center", action="store_true", help="centre the part's bounding box on X,Y = 0,0")
+    g.add_argument("--units", choices=("um", "mm", "cm", "m", "inch", "ft"),
+                   help="unit of a mesh file's coordinates (default: a 3MF's own, else mm)")
+    g.add_argument("--rotate-x", type=float, metavar="DEG", help="rotate a mesh about X first (degrees)")
+    g.add_argument("--rotate-y", type=float, metavar="DEG", help="then about Y (degrees)")
+    g.add_argument("--keep-z", action="store_true", help="keep a mesh's own z (default: its lowest point at z = 0)")
+    g.add_argument("--size", metavar="W,H", help="an image's whole width and height in mm")
+    g.add_argument("--pixel", type=float, metavar="MM", help="an image's pixel pitch in mm (default: a GeoTIFF's, "
+                   "else 0.1)")
+    g.add_argument("--height", type=float, metavar="MM", help="relief of a grey image, black to white (default 2)")
+    g.add_argument("--base", type=float, metavar="MM", help="height of an image's black or lowest pixel (default 1)")
+    g.add_argument("--invert", action="store_true", help="an image's dark is high (lithophanes)")
+    g.add_argument("--z-scale", type=float, metavar="K", help="multiply an image's relief (GeoTIFF heights) by K")
 
 
 def add_nozzle_args(p: argparse.ArgumentParser) -> None:
@@ -47,7 +69,22 @@ def nozzle_from_args(args) -> Nozzle:
 
 
 def surface_from_args(args):
-    return load_zmap(args.surface, spacing_mm=args.spacing)
+    """The ZMap of ``args.surface`` with the surface flags; SurfaceWarnings are printed to stderr."""
+    options = dict(
+        spacing_mm=args.spacing, origin_mm=parse_xy(args.origin, "--origin") if args.origin else None,
+        center=args.center, units=args.units, rotate_x_deg=args.rotate_x, rotate_y_deg=args.rotate_y,
+        keep_z=args.keep_z, size_mm=parse_pair(args.size, "--size", low=0, low_open=True) if args.size else None,
+        pixel_mm=args.pixel, height_mm=args.height, base_mm=args.base, invert=args.invert, z_scale=args.z_scale,
+    )
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", SurfaceWarning)
+        zmap = load_surface(args.surface, **options)
+    for w in caught:
+        if issubclass(w.category, SurfaceWarning):
+            print(f"nozzlepath: warning: {w.message}", file=sys.stderr)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return zmap
 
 
 def surface_inputs(args) -> dict:

@@ -8,8 +8,7 @@ import sys
 from ..fileio import check_outputs, json_bytes, npy_bytes, png_bytes, write_outputs
 from ..gcode.read import read_gcode
 from ..sim.simulate import DEFAULT_BEAD_WIDTH_MM, INTERIOR_MARGIN_MM, SimulationParams, simulate
-from ..surface.zmap import load_zmap
-from .common import EXIT_OK, parse_xy, require_finite_report
+from .common import EXIT_OK, add_surface_args, parse_xy, require_finite_report, surface_from_args
 from .paths import require_suffix
 
 
@@ -21,9 +20,7 @@ def add_parser(sub):
         "over each node of the design's grid, and measure H - S over the part and its interior.",
     )
     p.add_argument("gcode", help="G-code file (mm, G0/G1/G2/G3, absolute or relative E)")
-    p.add_argument("--surface", required=True, help="design surface: .npy (heights, mm) or .npz (z, spacing, origin)")
-    p.add_argument("--spacing", type=float, default=None, metavar="MM",
-                   help="grid spacing of a .npy Z-map in mm (default 0.1; overrides an .npz's own)")
+    add_surface_args(p, "--surface")
     p.add_argument("--offset", default="0,0", metavar="X,Y",
                    help="G-code X,Y of grid node (0,0), as for plan (default 0,0)")
     p.add_argument("--z-offset", type=float, default=0.0, metavar="MM",
@@ -75,7 +72,7 @@ def run(args) -> int:
     require_suffix(args.heightmap, ".npy", "--heightmap")
     inputs = {"GCODE": args.gcode, "--surface": args.surface}
     check_outputs(inputs, {"--json": args.json, "--plot": args.plot, "--heightmap": args.heightmap})
-    zmap = load_zmap(args.surface, spacing_mm=args.spacing)
+    zmap = surface_from_args(args)
     progress = not args.quiet and sys.stderr.isatty()
     moves = read_gcode(args.gcode, progress=progress)
     result = simulate(moves, zmap, params, progress=progress)

@@ -1,0 +1,315 @@
+"""Meshes (STL, 3MF, OBJ, PLY, OFF) as Z-maps: read and check with trimesh, place, take the exact top envelope.
+
+The Z-map of a mesh holds, at each node, the highest z of the mesh over it (NaN where no triangle lies
+over the node): the part's top as seen from above, overhangs below it ignored. Placement, as a slicer
+does it: Z up, the lowest vertex on the bed (z = 0) unless ``keep_z``; XY stays the mesh's own, node
+(0, 0) at the corner (x_min, y_min) of its bounding box, unless ``origin_mm`` moves that corner or
+``center`` puts the box's centre at (0, 0).
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import os
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..checks import number, xy_pair
+from ..errors import ParameterError, SurfaceError, SurfaceWarning
+from ..fileio import read_input
+from .zmap import DEFAULT_SPACING_MM, ZMap, validate_spacing
+
+MESH_SUFFIXES = {".stl": "stl", ".3mf": "3mf", ".obj": "obj", ".ply": "ply", ".off": "off"}
+# Length units a mesh file may be in, as mm per unit; 3MF names its own (trimesh's spelling included).
+UNITS_MM = {"um": 1e-3, "mm": 1.0, "cm": 10.0, "m": 1000.0, "inch": 25.4, "ft": 304.8}
+_UNIT_NAMES = {"micron": "um", "millimeter": "mm", "millimeters": "mm", "centimeter": "cm", "meter": "m",
+               "inch": "inch", "inches": "inch", "foot": "ft", "feet": "ft"}
+MAX_PART_MM = 2000.0  # larger than any printer: a part this big was read in the wrong units
+# Largest grid a surface may make: 50 M nodes, 400 MB of float64 heights (the C-space needs a few times that).
+MAX_GRID_NODES = 50_000_000
+# Nodes within this many cells of the bounding box's far edge are taken on it (rounding of x0 + j*h).
+EDGE_SLACK_CELLS = 1e-9
+
+# First bytes of files that are something else, to say what a misnamed file really is.
+_MAGIC = ((b"\x89PNG", "a PNG image"), (b"II*\x00", "a TIFF image"), (b"MM\x00*", "a TIFF image"),
+          (b"\xff\xd8\xff", "a JPEG image"), (b"\x93NUMPY", "a .npy array"), (b"PK\x03\x04", "a ZIP archive"),
+          (b"%PDF", "a PDF document"), (b"ply", "a PLY mesh"), (b"OFF", "an OFF mesh"), (b"GIF8", "a GIF image"))
+
+
+@dataclass(frozen=True)
+class MeshParams:
+    """How a mesh becomes a Z-map.
+
+    Parameters
+    ----------
+    spacing_mm : float
+        Grid spacing (mm).
+    units : str or None
+        Length unit of the file's coordinates (a key of ``UNITS_MM``); None: the file's own (3MF), else mm.
+    rotate_x_deg, rotate_y_deg : float
+        Rotations about the X axis, then the Y axis (degrees, right-handed), before placement.
+    keep_z : bool
+        Keep the file's z (default: the lowest vertex on the bed, z = 0).
+    """
+
+    spacing_mm: float = DEFAULT_SPACING_MM
+    units: str | None = None
+    rotate_x_deg: float = 0.0
+    rotate_y_deg: float = 0.0
+    keep_z: bool = False
+
+    def __post_init__(self):
+        object.__setattr__(self, "spacing_mm", validate_spacing(self.spacing_mm))
+        if self.units is not None and self.units not in UNITS_MM:
+            raise ParameterError(f"units must be one of {', '.join(UNITS_MM)}, got {self.units!r}")
+        for name in ("rotate_x_deg", "rotate_y_deg"):
+            object.__setattr__(self, name, number(name, getattr(self, name), low=-360.0, high=360.0))
+        if not isinstance(self.keep_z, bool):
+            raise ParameterError(f"keep_z must be True or False, got {self.keep_z!r}")
+
+
+@dataclass(frozen=True)
+class Placement:
+    """Where node (0, 0) goes: ``origin_mm`` (x, y) mm, or the grid's centre at (0, 0) with ``center``."""
+
+    origin_mm: tuple[float, float] | None = None
+    center: bool = False
+
+    def __post_init__(self):
+        if self.origin_mm is not None:
+            object.__setattr__(self, "origin_mm", xy_pair("origin_mm", self.origin_mm))
+        if not isinstance(self.center, bool):
+            raise ParameterError(f"center must be True or False, got {self.center!r}")
+        if self.center and self.origin_mm is not None:
+            raise ParameterError("give an origin or center, not both")
+
+    def origin(self, own_mm, extent_mm) -> tuple[float, float]:
+        """Node (0, 0)'s position: the given origin, ``-extent/2`` when centred, else ``own_mm``."""
+        if self.origin_mm is not None:
+            return self.origin_mm
+        if self.center:
+            return -0.5 * extent_mm[0], -0.5 * extent_mm[1]
+        return float(own_mm[0]), float(own_mm[1])
+
+
+def check_grid_size(ny: int, nx: int, spacing_mm: float) -> None:
+    """SurfaceError when an ny x nx grid exceeds ``MAX_GRID_NODES``, naming the spacing that would fit."""
+    if ny * nx > MAX_GRID_NODES:
+        fit = spacing_mm * math.sqrt(ny * nx / MAX_GRID_NODES)
+        raise SurfaceError(f"the grid would be {ny} x {nx} = {ny * nx:,} nodes at {spacing_mm:g} mm, over the "
+                           f"limit of {MAX_GRID_NODES:,} ({8 * MAX_GRID_NODES // 10**6} MB of heights); use a "
+                           f"spacing of at least {_round_up(fit)} mm")
+
+
+def _round_up(v: float) -> str:
+    """``v`` rounded up to 2 significant digits, as text."""
+    e = math.floor(math.log10(v)) - 1
+    return f"{math.ceil(v / 10**e - 1e-9) * 10**e:.{max(0, -e)}f}"
+
+
+def _round_down(v: float) -> str:
+    e = math.floor(math.log10(v)) - 1
+    return f"{math.floor(v / 10**e + 1e-9) * 10**e:.{max(0, -e)}f}"
+
+
+def _what_it_is(data: bytes) -> str | None:
+    for magic, what in _MAGIC:
+        if data.startswith(magic):
+            return what
+    return None
+
+
+def _check_content(path: str, data: bytes, kind: str) -> None:
+    """SurfaceError when the bytes cannot be a ``kind`` file (empty, or another format's signature)."""
+    if not data:
+        raise SurfaceError(f"{path} is empty (0 bytes): not a mesh")
+    other = _what_it_is(data)
+    expected = {"3mf": "a ZIP archive", "ply": "a PLY mesh", "off": "an OFF mesh"}.get(kind)
+    if kind == "stl":
+        n = int.from_bytes(data[80:84], "little") if len(data) >= 84 else -1
+        if len(data) == 84 + 50 * n or data.lstrip()[:5].lower() == b"solid":
+            return
+        raise SurfaceError(f"{path} is not an STL file: neither binary STL (its {len(data)} bytes are not 84 + 50 "
+                           f"per triangle) nor ASCII STL (which starts with 'solid')"
+                           + (f"; it looks like {other}" if other else ""))
+    if expected is not None and other != expected or expected is None and other is not None:
+        raise SurfaceError(f"{path} is not a {kind.upper()} file" + (f": it looks like {other}" if other else ""))
+
+
+def read_mesh(path, *, units: str | None = None) -> np.ndarray:
+    """The triangles of a mesh file, in mm, checked.
+
+    Parameters
+    ----------
+    path : str or path-like
+        ``.stl`` (binary or ASCII), ``.3mf``, ``.obj``, ``.ply`` or ``.off``; a 3MF's build transforms and
+        unit are applied.
+    units : str or None
+        Unit of the file's coordinates (key of ``UNITS_MM``); None: the 3MF's own, else mm.
+
+    Returns
+    -------
+    (n, 3, 3) float64, mm
+        Triangle vertices. Warns (SurfaceWarning) when the mesh has open edges.
+    """
+    import trimesh  # soft dependency: only meshes need it
+
+    path = os.fspath(path)
+    suffix = os.path.splitext(path)[1].lower()
+    kind = MESH_SUFFIXES.get(suffix)
+    if kind is None:
+        raise SurfaceError(f"a mesh file must be {', '.join(MESH_SUFFIXES)}, got {path}")
+    data = read_input(path, "mesh file", SurfaceError)
+    _check_content(path, data, kind)
+    try:
+        scene = trimesh.load_scene(io.BytesIO(data), file_type=kind, process=False)
+        mesh = scene.to_mesh()
+    except Exception as exc:  # trimesh's parsers raise anything on a broken file
+        raise SurfaceError(f"cannot read {path} as {kind.upper()}: {exc}") from None
+    tri = np.asarray(mesh.vertices, dtype=np.float64)[np.asarray(mesh.faces, dtype=np.int64)]
+    if tri.shape[0] == 0:
+        raise SurfaceError(f"{path} holds no triangles: an empty mesh, or not really {kind.upper()}")
+    bad = ~np.isfinite(tri).all(axis=(1, 2))
+    if bad.any():
+        raise SurfaceError(f"{path}: {int(bad.sum())} of {len(tri)} triangles have NaN or infinite vertex "
+                           f"coordinates (first: triangle {int(np.argmax(bad))})")
+    file_units = _UNIT_NAMES.get(str(scene.metadata.get("units", "")).lower()) if kind == "3mf" else None
+    tri = tri * UNITS_MM[units or file_units or "mm"]
+    check_mesh(tri, path)
+    return tri
+
+
+def check_mesh(tri: np.ndarray, name: str) -> None:
+    """SurfaceError for all-degenerate or oversized meshes; SurfaceWarning for open edges."""
+    area2 = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    if not (area2 > 0).any():
+        raise SurfaceError(f"{name}: all {len(tri)} triangles are degenerate (zero area): no surface")
+    size = tri.reshape(-1, 3).max(axis=0) - tri.reshape(-1, 3).min(axis=0)
+    if size.max() > MAX_PART_MM:
+        raise SurfaceError(f"{name}: the part measures {size[0]:.6g} x {size[1]:.6g} x {size[2]:.6g} mm, larger "
+                           f"than any printer ({MAX_PART_MM:g} mm): the file is probably in other units (um?) or "
+                           f"scaled; say its unit with --units (um, mm, cm, m, inch, ft)")
+    n_open = open_edge_count(tri)
+    if n_open:
+        warnings.warn(f"{name}: the mesh has {n_open} open edges (not watertight); its top envelope is still "
+                      f"taken where triangles cover the grid", SurfaceWarning, stacklevel=3)
+
+
+def open_edge_count(tri: np.ndarray) -> int:
+    """Number of edges used by exactly one triangle, vertices matched by exact coordinates."""
+    _, vid = np.unique(tri.reshape(-1, 3), axis=0, return_inverse=True)
+    f = vid.reshape(-1, 3)
+    edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    edges = edges[edges[:, 0] != edges[:, 1]]
+    _, counts = np.unique(edges[:, 0] * (int(vid.max()) + 1) + edges[:, 1], return_counts=True)
+    return int((counts == 1).sum())
+
+
+def rotate(tri: np.ndarray, rotate_x_deg: float, rotate_y_deg: float) -> np.ndarray:
+    """Triangles rotated about the X axis, then the Y axis (degrees, right-handed); unchanged at 0, 0."""
+    if rotate_x_deg == 0 and rotate_y_deg == 0:
+        return tri
+    ax, ay = math.radians(rotate_x_deg), math.radians(rotate_y_deg)
+    rx = np.array([[1, 0, 0], [0, math.cos(ax), -math.sin(ax)], [0, math.sin(ax), math.cos(ax)]])
+    ry = np.array([[math.cos(ay), 0, math.sin(ay)], [0, 1, 0], [-math.sin(ay), 0, math.cos(ay)]])
+    return tri @ (ry @ rx).T
+
+
+def grid_nodes(lo: float, hi: float, h: float) -> np.ndarray:
+    """Node coordinates lo + j*h covering [lo, hi] (no node beyond it); the last is put on hi within rounding."""
+    n = int(math.floor((hi - lo) / h + EDGE_SLACK_CELLS)) + 1
+    return np.minimum(lo + h * np.arange(n), hi)
+
+
+def top_envelope(tri: np.ndarray, xs: np.ndarray, ys: np.ndarray, spacing_mm: float) -> np.ndarray:
+    """(ny, nx) highest z of the triangles over the nodes (xs[j], ys[i]); NaN where no closed triangle holds one."""
+    from ._envelope import top_envelope_kernel
+
+    z = top_envelope_kernel(np.ascontiguousarray(tri, dtype=np.float64), np.ascontiguousarray(xs),
+                            np.ascontiguousarray(ys), float(spacing_mm))
+    z[np.isneginf(z)] = np.nan
+    return z
+
+
+def _has_area(z: np.ndarray) -> bool:
+    if z.shape[0] < 2 or z.shape[1] < 2:
+        return False
+    f = np.isfinite(z)
+    return bool((f[:-1, :-1] & f[1:, :-1] & f[:-1, 1:] & f[1:, 1:]).any())
+
+
+def _envelope_grid(tri: np.ndarray, h: float):
+    """(z, (x0, y0)) of the top envelope on the grid anchored at the bounding box's (x_min, y_min)."""
+    lo, hi = tri[..., :2].reshape(-1, 2).min(axis=0), tri[..., :2].reshape(-1, 2).max(axis=0)
+    xs, ys = grid_nodes(lo[0], hi[0], h), grid_nodes(lo[1], hi[1], h)
+    check_grid_size(len(ys), len(xs), h)
+    return top_envelope(tri, xs, ys, h), (float(lo[0]), float(lo[1]))
+
+
+def _working_spacing(tri: np.ndarray, h: float) -> float | None:
+    """The largest h / 2^k (k <= 20) at which the top envelope has a cell of material, or None."""
+    lo, hi = tri[..., :2].reshape(-1, 2).min(axis=0), tri[..., :2].reshape(-1, 2).max(axis=0)
+    for k in range(1, 21):
+        s = h / 2**k
+        if (math.floor((hi[0] - lo[0]) / s) + 1) * (math.floor((hi[1] - lo[1]) / s) + 1) > MAX_GRID_NODES:
+            return None
+        if _has_area(_envelope_grid(tri, s)[0]):
+            return s
+    return None
+
+
+def mesh_zmap(tri, params: MeshParams | None = None, placement: Placement | None = None, *,
+              name="mesh") -> ZMap:
+    """The Z-map of the top envelope of triangles (mm), placed as a slicer would (module docstring).
+
+    Parameters
+    ----------
+    tri : (n, 3, 3) float, mm
+        Triangle vertices, finite.
+    params, placement : MeshParams, Placement
+        Spacing, rotation, z handling; where node (0, 0) goes.
+    name : str
+        The mesh's name for messages.
+    """
+    params, placement = params or MeshParams(), placement or Placement()
+    tri = rotate(np.asarray(tri, dtype=np.float64), params.rotate_x_deg, params.rotate_y_deg)
+    h = params.spacing_mm
+    z, own = _envelope_grid(tri, h)
+    if not _has_area(z):
+        size = tri.reshape(-1, 3).max(axis=0) - tri.reshape(-1, 3).min(axis=0)
+        s = _working_spacing(tri, h)
+        hint = (f"a spacing of {_round_down(s)} mm would work" if s is not None
+                else "no finer spacing gives it one (is every triangle vertical?)")
+        raise SurfaceError(f"{name}: its top has no area at spacing {h:g} mm (no grid cell with four material "
+                           f"corners; the part measures {size[0]:.4g} x {size[1]:.4g} x {size[2]:.4g} mm): {hint}; "
+                           f"a file in inches or metres needs --units inch or --units m")
+    if not params.keep_z:
+        z = z - tri[..., 2].min()
+    lo = tri[..., :2].reshape(-1, 2).min(axis=0)
+    extent = tri[..., :2].reshape(-1, 2).max(axis=0) - lo
+    return ZMap(z, h, placement.origin(own, extent))
+
+
+def load_mesh(path, params: MeshParams | None = None, placement: Placement | None = None) -> ZMap:
+    """Read a mesh file (``MESH_SUFFIXES``) and return the Z-map of its top envelope (see :func:`mesh_zmap`)."""
+    params = params or MeshParams()
+    tri = read_mesh(path, units=params.units)
+    return mesh_zmap(tri, params, placement, name=os.fspath(path))
+
+
+def footprint_rings(tri, params: MeshParams, zmap: ZMap) -> list[np.ndarray]:
+    """The outline of the mesh seen from above, in the Z-map's frame: (n, 2) XY rings (mm), exterior and holes."""
+    import trimesh
+    from trimesh.path.polygons import projected
+
+    tri = rotate(np.asarray(tri, dtype=np.float64), params.rotate_x_deg, params.rotate_y_deg)
+    mesh = trimesh.Trimesh(tri.reshape(-1, 3), np.arange(tri.shape[0] * 3).reshape(-1, 3), process=True)
+    poly = projected(mesh, normal=(0.0, 0.0, 1.0))
+    if poly is None:
+        return []
+    shift = np.asarray(zmap.origin_mm) - tri[..., :2].reshape(-1, 2).min(axis=0)
+    polys = getattr(poly, "geoms", [poly])
+    return [np.asarray(r.coords)[:, :2] + shift for p in polys for r in (p.exterior, *p.interiors)]

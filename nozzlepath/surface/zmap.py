@@ -8,16 +8,24 @@ from __future__ import annotations
 
 import math
 import os
+import zipfile
+import zlib
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..checks import number
 from ..errors import SurfaceError
+from ..fileio import max_input_bytes, open_input, too_large
 
 DEFAULT_SPACING_MM = 0.1
 # A nanometre to a metre: outside that a Z-map is a mistake, and areas would overflow or vanish.
 MIN_SPACING_MM, MAX_SPACING_MM = 1e-6, 1000.0
+#: Heights (mm) outside [-MAX_ABS_HEIGHT_MM, MAX_ABS_HEIGHT_MM] (100 m) are refused: no printer reaches them,
+#: and far out the planner's sums lose every digit of the relief.
+MAX_ABS_HEIGHT_MM = 1e5
+# The small members of an .npz (spacing, origin) are at most this many bytes.
+_SMALL_MEMBER_BYTES = 4096
 
 
 @dataclass(frozen=True)
@@ -97,11 +105,21 @@ def _validate_origin(origin) -> tuple[float, float]:
     return x0, y0
 
 
+def _check_dtype(dtype, where="Z-map") -> None:
+    """SurfaceError unless ``dtype`` is a plain integer or a float of at most 64 bits."""
+    if not (dtype.kind in "iu" or (dtype.kind == "f" and dtype.itemsize <= 8)):
+        raise SurfaceError(f"{where} must hold heights as integers or floats of at most 64 bits "
+                           f"(float16/32/64), got dtype {dtype}")
+
+
 def validate_heights(z) -> np.ndarray:
-    """Heights as a fresh C-contiguous float64 array, or SurfaceError naming the problem."""
+    """Heights as a fresh C-contiguous float64 array, or SurfaceError naming the problem.
+
+    Accepted: integer or float (up to 64-bit) arrays, 2-D, at least 2 x 2, finite heights within
+    +/- :data:`MAX_ABS_HEIGHT_MM` or NaN, not all NaN.
+    """
     arr = np.asarray(z)
-    if arr.dtype == object or not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
-        raise SurfaceError(f"Z-map must hold numbers, got dtype {arr.dtype}")
+    _check_dtype(arr.dtype)
     if arr.ndim != 2:
         raise SurfaceError(f"Z-map must be a 2-D array (rows = y, columns = x), got {arr.ndim}-D shape {arr.shape}")
     if arr.shape[0] < 2 or arr.shape[1] < 2:
@@ -112,7 +130,56 @@ def validate_heights(z) -> np.ndarray:
         raise SurfaceError(f"Z-map holds infinite heights (first at row {i}, column {j}); use NaN for 'no material'")
     if np.isnan(arr).all():
         raise SurfaceError("Z-map is all NaN: there is no material to print")
+    with np.errstate(invalid="ignore"):
+        out = np.abs(arr) > MAX_ABS_HEIGHT_MM
+    if out.any():
+        i, j = np.argwhere(out)[0]
+        raise SurfaceError(f"Z-map heights must be within [-{MAX_ABS_HEIGHT_MM:g}, {MAX_ABS_HEIGHT_MM:g}] mm, got "
+                           f"{arr[i, j]:.6g} at row {i}, column {j} (are the heights in mm?)")
     return arr
+
+
+def _read_npy(fh, where: str, available: int, limit: int) -> np.ndarray:
+    """An array from the .npy stream ``fh`` holding ``available`` bytes, its header checked before any data is read.
+
+    The dtype must be numeric (:func:`_check_dtype`), the data (as float64) at most ``limit`` bytes, and the
+    stream must hold all of it.
+    """
+    start = fh.tell()
+    try:
+        version = np.lib.format.read_magic(fh)
+        reader = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+        shape, fortran, dtype = reader(fh)
+    except (ValueError, EOFError, OSError) as exc:
+        raise SurfaceError(f"{where} is not a readable .npy array: {str(exc)[:200]}") from None
+    _check_dtype(dtype, where)
+    count = math.prod(shape)
+    if count * 8 > limit:
+        raise SurfaceError(too_large(f"{where}: the array", f"of shape {shape}", count * 8, limit))
+    need = count * dtype.itemsize
+    have = available - (fh.tell() - start)
+    if need > have:
+        raise SurfaceError(f"{where} is truncated: its header says shape {shape} ({need} bytes of data), "
+                           f"it holds {max(have, 0)}")
+    data = fh.read(need)
+    if len(data) < need:
+        raise SurfaceError(f"{where} is truncated: {len(data)} of {need} bytes of data")
+    return np.frombuffer(data, dtype=dtype).reshape(shape, order="F" if fortran else "C")
+
+
+def _npz_member(zf, name: str, where: str, limit: int, small=False):
+    """Member ``name`` (``name.npy``) of the open .npz ``zf``, or None; sizes from the zip directory first."""
+    try:
+        info = zf.getinfo(f"{name}.npy")
+    except KeyError:
+        return None
+    bound = _SMALL_MEMBER_BYTES if small else limit + 65536
+    if info.file_size > bound:
+        if small:
+            raise SurfaceError(f"{where}: member {name!r} holds {info.file_size} bytes; a {name} is a number or two")
+        raise SurfaceError(too_large(f"{where}: member {name!r}", "", info.file_size, limit))
+    with zf.open(info) as fh:
+        return _read_npy(fh, f"{where} member {name!r}", info.file_size, limit)
 
 
 def load_zmap(path, spacing_mm: float | None = None) -> ZMap:
@@ -125,21 +192,32 @@ def load_zmap(path, spacing_mm: float | None = None) -> ZMap:
     if not os.path.exists(path):
         raise SurfaceError(f"surface file not found: {path}")
     ext = os.path.splitext(path)[1].lower()
-    try:
-        if ext == ".npy":
-            z = np.load(path, allow_pickle=False)
-            return ZMap(z, DEFAULT_SPACING_MM if spacing_mm is None else spacing_mm)
-        if ext == ".npz":
-            with np.load(path, allow_pickle=False) as data:
-                if "z" not in data:
-                    raise SurfaceError(f"{path}: .npz must hold key 'z' (found {sorted(data.files)})")
-                if "spacing" not in data and spacing_mm is None:
-                    raise SurfaceError(f"{path}: .npz must hold key 'spacing' (mm) or pass a spacing")
-                h = spacing_mm if spacing_mm is not None else np.asarray(data["spacing"]).item()
-                origin = data["origin"] if "origin" in data else (0.0, 0.0)
-                return ZMap(data["z"], h, origin)
-    except SurfaceError:
-        raise
-    except (OSError, ValueError, EOFError) as exc:
-        raise SurfaceError(f"cannot read surface file {path}: {exc}") from None
-    raise SurfaceError(f"surface file must be .npy or .npz, got {path}")
+    if ext not in (".npy", ".npz"):
+        raise SurfaceError(f"surface file must be .npy or .npz, got {path}")
+    limit = max_input_bytes()
+    with open_input(path, "surface file", SurfaceError) as fh:
+        size = os.fstat(fh.fileno()).st_size
+        try:
+            if ext == ".npy":
+                z = _read_npy(fh, path, size, limit)
+                return ZMap(z, DEFAULT_SPACING_MM if spacing_mm is None else spacing_mm)
+            return _load_npz(fh, path, spacing_mm, limit)
+        except (OSError, zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError, RuntimeError) as exc:
+            raise SurfaceError(f"cannot read surface file {path}: {str(exc)[:200]}") from None
+
+
+def _load_npz(fh, path, spacing_mm, limit) -> ZMap:
+    with zipfile.ZipFile(fh) as zf:
+        names = [n[:-4] for n in zf.namelist() if n.endswith(".npy")]
+        if "z" not in names:
+            raise SurfaceError(f"{path}: .npz must hold key 'z' (found {sorted(names)[:20]})")
+        if "spacing" not in names and spacing_mm is None:
+            raise SurfaceError(f"{path}: .npz must hold key 'spacing' (mm) or pass a spacing")
+        z = _npz_member(zf, "z", path, limit)
+        if spacing_mm is None:
+            spacing = _npz_member(zf, "spacing", path, limit, small=True)
+            if spacing.size != 1:
+                raise SurfaceError(f"{path}: 'spacing' must be one number (mm), got shape {spacing.shape}")
+            spacing_mm = spacing.item()
+        origin = _npz_member(zf, "origin", path, limit, small=True)
+        return ZMap(z, spacing_mm, (0.0, 0.0) if origin is None else origin)

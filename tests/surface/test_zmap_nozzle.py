@@ -30,7 +30,7 @@ def test_zmap_is_read_only_copy():
         (np.zeros(5), "2-D"),
         (np.zeros((2, 2, 2)), "2-D"),
         (np.zeros((1, 5)), "at least 2 x 2"),
-        (np.array([["a", "b"], ["c", "d"]]), "numbers"),
+        (np.array([["a", "b"], ["c", "d"]]), "integers or floats"),
         (np.array([[0.0, np.inf], [0, 0]]), "infinite"),
         (np.full((3, 3), np.nan), "all NaN"),
     ],

@@ -16,8 +16,9 @@ across its width. The pattern (issue 11):
   at width w, and gap_min = gap_max / 2 (a path ends there).
 * **Flat regions** (gradient below ``flat_slope_deg``, where the fall line has no direction): a raster
   at the axial mean direction of the gradient in a ring around the region (the neighbouring paths'
-  direction), at spacing gap_max, reaching gap_max / 2 past the region's edge, where the streamlines
-  end, so the two join without a gap.
+  direction), at spacing gap_max, out to the region's last nodes, where the streamlines end (within a
+  grid spacing), so the beads join without a gap. Not past them: a raster line's free end is level, and
+  on the slope beyond the edge it would stand above the surface.
 * **Along each path** the paper's adaptive step (circle fit through the NL-surface in the path's own
   direction, lambda = min(lambda_max, 2 sqrt(2 tol R))), every NL-point at ``NLSurface.height_at`` and
   every NL-line checked by ``field.line_dev`` and shortened or broken exactly as the raster's are.
@@ -31,10 +32,12 @@ from __future__ import annotations
 import math
 import sys
 from dataclasses import dataclass
+from types import MappingProxyType
 
 import numba
 import numpy as np
 from scipy import ndimage
+from scipy.spatial import cKDTree
 from tqdm import tqdm
 
 from ..checks import number
@@ -47,10 +50,17 @@ from .bead import bead_height_mm, max_bead_area_mm2
 from .extrusion import extruder_positions, filament_per_mm
 from .ordering import chain_nearest, low_travel
 from .planner import SHRINK_FLOOR, SHRINK_MARGIN, _circle_radius, _resolve, _runs, _Walker
+from .printed import printed_surface
 from .raster import perimeter_loops
-from .streamlines import evenly_spaced_streamlines
+from .rounding import as_written
+from .streamlines import MIN_TURN_COS, evenly_spaced_streamlines
 from .toolpath import ExtrusionParams, Pass, PlanParams, Toolpath
 from .travel import approach, lift_off
+
+#: The quality preset (``plan --quality``, :func:`plan_top`'s defaults): fall-line paths of a thin bead
+#: (0.1 mm, so gaps up to w - h = 0.35 mm at the default 0.45 mm width) at a 3 um chord tolerance: on the
+#: shared surfaces the chord's sag is then the largest error left (README, planner section).
+QUALITY = MappingProxyType({"pattern": "fall-line", "tol_mm": 0.003, "bead_height_mm": 0.1})
 
 #: Most path length (mm) the pattern may lay: a 200 x 200 mm top at 20 um gaps; more is a unit slip.
 MAX_PATH_LENGTH_MM = 2.0e6
@@ -192,14 +202,12 @@ def _flat_rasters(nls: NLSurface, gx, gy, flat: float, gap_max: float) -> list[n
     mag = np.hypot(gx, gy)
     material = zm.mask & np.isfinite(mag)
     labels, n = ndimage.label(material & (mag < flat), structure=np.ones((3, 3)))
-    reach = max(1, int(math.ceil(0.5 * gap_max / h)))
     ring_w = max(2, int(math.ceil(2.0 * gap_max / h)))
     lines = []
     for k, sl in enumerate(ndimage.find_objects(labels), start=1):
-        pad = reach + ring_w + 1
+        pad = ring_w + 1
         box = tuple(slice(max(s.start - pad, 0), s.stop + pad) for s in sl)
-        comp = labels[box] == k
-        fill = ndimage.binary_dilation(comp, iterations=reach) & material[box]
+        fill = labels[box] == k
         ring = ndimage.binary_dilation(fill, iterations=ring_w) & ~fill & material[box]
         ang2 = np.arctan2(gy[box][ring], gx[box][ring]) * 2.0
         wgt = mag[box][ring]
@@ -241,6 +249,49 @@ def _clip_to_material(nls: NLSurface, line: np.ndarray) -> list[np.ndarray]:
             if b - a >= 2]
 
 
+def _join_broken(lines: list[np.ndarray], near: np.ndarray, reach_mm: float) -> list[np.ndarray]:
+    """Join a streamline's downhill end to another's uphill end within ``reach_mm`` that points at it.
+
+    The seeding breaks a fall line where it converges with its neighbours (it ends uphill) and a line seeded
+    further up stops, traced downhill, at that end: one fall line in two pieces whose free ends meet. A
+    bead's free end is level at the end's height, so a downhill end stands above the slope by up to
+    m * w / 2: joined, the two pieces print as one path without those ends. Only ends that stopped next to
+    another line (``near``, not at the domain's edge) join, each at most once, nearest pairs first, and the
+    gap must continue both pieces within 45 degrees.
+    """
+    if len(lines) < 2:
+        return lines
+    heads = np.array([q[0] for q in lines])
+    tails = np.array([q[-1] for q in lines])
+    pairs = cKDTree(tails).sparse_distance_matrix(cKDTree(heads), reach_mm, output_type="ndarray")
+    nxt, prv = {}, {}
+    for k in np.argsort(pairs["v"], kind="stable"):
+        j, i, d = int(pairs["i"][k]), int(pairs["j"][k]), float(pairs["v"][k])  # tail of j -> head of i
+        if i == j or j in nxt or i in prv or d == 0.0 or not (near[j, 1] and near[i, 0]):
+            continue
+        gap = (heads[i] - tails[j]) / d
+        up_j = lines[j][-1] - lines[j][-2]
+        up_i = lines[i][1] - lines[i][0]
+        if gap @ up_j < MIN_TURN_COS * np.hypot(*up_j) or gap @ up_i < MIN_TURN_COS * np.hypot(*up_i):
+            continue
+        root = i
+        while root in nxt:  # no cycle: i's chain must not lead back to j
+            root = nxt[root]
+        if root == j:
+            continue
+        nxt[j], prv[i] = i, j
+    out = []
+    for k in range(len(lines)):
+        if k in prv:
+            continue
+        chain = [lines[k]]
+        while k in nxt:
+            k = nxt[k]
+            chain.append(lines[k])
+        out.append(np.concatenate(chain))
+    return out
+
+
 def fall_line_paths(nls: NLSurface, params: PlanParams, extrusion: ExtrusionParams,
                     fall: FallLineParams | None = None) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """XY polylines of the pattern before stepping: ``(streamlines, flat_rasters)``, each a list of (n, 2), mm."""
@@ -252,7 +303,7 @@ def fall_line_paths(nls: NLSurface, params: PlanParams, extrusion: ExtrusionPara
     area = float(zm.mask.sum()) * h * h
     if area / gap_min > MAX_PATH_LENGTH_MM:
         raise ParameterError(f"gap_min {gap_min:g} mm over the part's {area:g} mm^2 needs about "
-                             f"{area / gap_min:.3g} mm of path; at most {MAX_PATH_LENGTH_MM:g} are planned (gaps in mm)")
+                             f"{area / gap_min:.3g} mm of path; at most {MAX_PATH_LENGTH_MM:g} are planned (in mm)")
     flat = math.tan(math.radians(fall.flat_slope_deg))
     mag = np.where(np.isfinite(gx), np.hypot(gx, gy), -1.0)
     i0, j0 = np.unravel_index(int(np.argmax(mag)), mag.shape)
@@ -260,9 +311,9 @@ def fall_line_paths(nls: NLSurface, params: PlanParams, extrusion: ExtrusionPara
     gi, gj = np.mgrid[0:zm.shape[0]:step, 0:zm.shape[1]:step]
     seeds = np.column_stack((zm.origin_mm[0] + np.concatenate(([j0], gj.ravel())) * h,
                              zm.origin_mm[1] + np.concatenate(([i0], gi.ravel())) * h))
-    lines = evenly_spaced_streamlines(gx, gy, zm.origin_mm, h, gap_max_mm=gap_max, gap_min_mm=gap_min,
+    lines, near = evenly_spaced_streamlines(gx, gy, zm.origin_mm, h, gap_max_mm=gap_max, gap_min_mm=gap_min,
                                       flat_slope=flat, ds_mm=min(h, 0.25 * gap_max), seeds_mm=seeds)
-    streams = [p for line in lines for p in _clip_to_material(nls, line)]
+    streams = [p for line in _join_broken(lines, near, gap_max) for p in _clip_to_material(nls, line)]
     rasters = [p for line in _flat_rasters(nls, gx, gy, flat, gap_max) for p in _clip_to_material(nls, line)]
     return streams, rasters
 
@@ -297,12 +348,12 @@ def plan_top(surface, params: PlanParams | None = None, *, extrusion: ExtrusionP
     surface : ZMap or NLSurface
         The design surface (its NL-surface is computed for ``nozzle``), or an NL-surface already made.
     params : PlanParams, optional
-        ``width_mm`` (bead width), ``lambda_max_mm``, ``tol_mm``, ``clearance_mm``, ``perimeters``,
-        ``reach_tol_mm`` and ``allow_unprintable`` apply; ``angle_deg`` and ``pick_schedule_mm`` do not
-        (the surface sets the directions and gaps). ``pattern`` is ignored.
+        Default: the quality preset (``QUALITY``). ``width_mm`` (bead width), ``lambda_max_mm``, ``tol_mm``,
+        ``clearance_mm``, ``perimeters``, ``reach_tol_mm`` and ``allow_unprintable`` apply; ``angle_deg`` and
+        ``pick_schedule_mm`` do not (the surface sets the directions and gaps). ``pattern`` is ignored.
     extrusion : ExtrusionParams, optional
-        E per mm of NL-line; default the bead model at 0.1 mm (a thin top bead). Its bead height sets the
-        largest gap (w - h) unless ``fall.gap_max_mm`` does.
+        E per mm of NL-line; default the bead model at ``QUALITY["bead_height_mm"]`` (a thin top bead). Its
+        bead height sets the largest gap (w - h) unless ``fall.gap_max_mm`` does.
     fall : FallLineParams, optional
     nozzle : Nozzle, optional
         With a ZMap; default ``Nozzle()``.
@@ -323,8 +374,8 @@ def plan_top(surface, params: PlanParams | None = None, *, extrusion: ExtrusionP
     ParameterError
         A bead too tall for a flat top, or gaps that need more than ``MAX_PATH_LENGTH_MM`` of path.
     """
-    params = params or PlanParams(pattern="fall-line")
-    extrusion = extrusion or ExtrusionParams(model="bead", bead_height_mm=QUALITY_BEAD_HEIGHT_MM)
+    params = params or PlanParams(pattern="fall-line", tol_mm=QUALITY["tol_mm"])
+    extrusion = extrusion or ExtrusionParams(model="bead", bead_height_mm=QUALITY["bead_height_mm"])
     fall = fall or FallLineParams()
     nls = _resolve(surface, nozzle)
     zm = nls.zmap
@@ -343,33 +394,42 @@ def plan_top(surface, params: PlanParams | None = None, *, extrusion: ExtrusionP
     for line, k, kind in tqdm(todo, desc="plan", unit="path", file=sys.stderr,
                               disable=not (progress and sys.stderr.isatty())):
         free += [(r, k, kind) for r in _polyline_runs(fld, line, params, walker)]
-    if not fixed and not free:
+    # on the written lattice, each line re-checked, and runs shorter than a bead width dropped, as the raster's
+    runs = fixed + free
+    written = as_written(nls, [r[0] for r in runs], params.tol_mm, walker.step_min)
+    kept, short = [], []
+    for k, pts in written.runs:
+        (kept if np.hypot(*np.diff(pts[:, :2], axis=0).T).sum() >= params.width_mm else short).append((k, pts))
+    if not kept:
         raise SurfaceError("no fall-line path or raster crosses the part: nothing to print")
-    here = fixed[-1][0][-1, :2] if fixed else np.array(zm.origin_mm)
+    n_fixed = sum(1 for k, _ in kept if k < len(fixed))
+    runs = [(pts, *runs[k][1:]) for k, pts in kept]
+    here = runs[n_fixed - 1][0][-1, :2] if n_fixed else np.array(zm.origin_mm)
+    free = runs[n_fixed:]
     if free:
         order, rev = chain_nearest([r[0][0, :2] for r in free], [r[0][-1, :2] for r in free], here)
         free = [(free[i][0][::-1] if flip else free[i][0], free[i][1], free[i][2])
                 for i, flip in zip(order.tolist(), rev.tolist(), strict=True)]
     rate = filament_per_mm(nls.nozzle, params.width_mm, extrusion)
+    height = laid_bead_height_mm(nls, params.width_mm, extrusion)
     passes, e = [], 0.0
-    for r, k, kind in fixed + free:
+    for r, k, kind in runs[:n_fixed] + free:
         ev = extruder_positions(r, rate, e)
-        passes.append(Pass(r, ev, math.nan, int(k), kind))
+        passes.append(Pass(r, ev, math.nan, int(k), kind, width_mm=params.width_mm, height_mm=height))
         e = float(ev[-1])
     safe_z = float(np.nanmax(nls.z_nl)) + params.clearance_mm
+    beads = printed_surface(nls, [p.points for p in passes], params.width_mm, params.reach_tolerance_mm)
     travels = [approach(passes[0].points[0], safe_z)]
-    travels += [low_travel(nls, fld, p.points[-1], q.points[0], params.clearance_mm)
+    travels += [low_travel(nls, p.points[-1], q.points[0], params.clearance_mm, printed=beads)
                 for p, q in zip(passes[:-1], passes[1:], strict=True)]
     travels.append(lift_off(passes[-1].points[-1], safe_z))
     return Toolpath(
         passes=tuple(passes), travels=tuple(travels), params=params, extrusion=extrusion,
-        origin_mm=zm.origin_mm, safe_z_mm=safe_z, max_gouge_mm=float(walker.gouge),
-        max_float_mm=float(walker.float), printable=bool(report.printable),
+        origin_mm=zm.origin_mm, safe_z_mm=safe_z, max_gouge_mm=written.max_gouge_mm,
+        max_float_mm=written.max_float_mm, printable=bool(report.printable),
         unreachable_fraction=float(report.unreachable_fraction), n_lines=len(streams) + len(rasters),
-        n_perimeters=len(loops), n_splits=int(walker.splits), n_breaks=int(walker.breaks),
-        min_pick_spacing_mm=float(gap_min),
+        n_perimeters=len(loops), n_splits=int(walker.splits) + written.n_split,
+        n_breaks=int(walker.breaks) + written.n_broken, min_pick_spacing_mm=float(gap_min),
+        n_short_runs=len(short),
+        short_run_length_mm=float(sum(np.linalg.norm(np.diff(p, axis=0), axis=1).sum() for _, p in short)),
     )
-
-
-#: Bead height (mm) of the quality preset and of :func:`plan_top`'s default extrusion: a thin top bead.
-QUALITY_BEAD_HEIGHT_MM = 0.1

@@ -6,8 +6,9 @@
   horizontal one of :func:`nozzlepath.paths.travel.travel_between` (at the exact supremum of the
   C-space along the XY segment plus the clearance) and a sloped one that follows the straight line
   a -> b raised by its exact gouge (``field.line_dev`` with no early stop, never under-reported) plus
-  the clearance. Both clear the C-space by the clearance everywhere; the sloped one saves the climb
-  when a and b are at different heights on a concave or straight stretch. Neither goes to the safe height.
+  the clearance. Both clear the C-space (and the beads laid, where given) by the clearance everywhere;
+  the sloped one saves the climb when a and b are at different heights on a concave or straight stretch.
+  Neither goes to the safe height.
 """
 
 from __future__ import annotations
@@ -54,16 +55,18 @@ def chain_nearest(starts_xy, ends_xy, from_xy) -> tuple[np.ndarray, np.ndarray]:
     return order, rev
 
 
-def low_travel(nls: NLSurface, fld, a_mm, b_mm, clearance_mm: float) -> np.ndarray:
+def low_travel(nls: NLSurface, a_mm, b_mm, clearance_mm: float, *, printed: NLSurface | None = None) -> np.ndarray:
     """(4, 3) polyline (mm): a, above a, above b, b; the lower of the horizontal and the sloped travel (module doc).
 
-    ``fld`` is ``field.field(nls)``, made once by the caller.
+    ``printed``: the NL-surface raised by the beads laid (:func:`nozzlepath.paths.printed.printed_surface`),
+    cleared by both travels too.
     """
-    flat = travel_between(nls, a_mm, b_mm, clearance_mm)
+    flat = travel_between(nls, a_mm, b_mm, clearance_mm, printed=printed)
     (x0, y0, z0), (x1, y1, z1) = (tuple(float(c) for c in p) for p in (a_mm, b_mm))
-    gouge, _ = nlfield.line_dev(fld, x0, y0, z0, x1, y1, z1, 0.0)
-    lift = max(float(gouge), 0.0) + clearance_mm
-    flat_climb = 2.0 * flat[1, 2] - z0 - z1
-    if 2.0 * lift >= flat_climb:
+    gouge = 0.0
+    for surface in (nls, printed) if printed is not None else (nls,):
+        gouge = max(gouge, nlfield.line_dev(nlfield.field(surface), x0, y0, z0, x1, y1, z1, 0.0)[0])
+    lift = gouge + clearance_mm
+    if 2.0 * lift >= 2.0 * flat[1, 2] - z0 - z1:
         return flat
     return np.array([a_mm, (x0, y0, z0 + lift), (x1, y1, z1 + lift), b_mm], dtype=np.float64)

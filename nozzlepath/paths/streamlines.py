@@ -93,7 +93,10 @@ def _nearest(st, x, y, skip_line):
 
 @numba.njit(cache=True)
 def _integrate(gx, gy, geo, st, x, y, sign, ds, gap_min, flat, max_n, bx, by):
-    """One half of a streamline from (x, y) along ``sign`` * gradient; fills bx, by from index 0, returns count."""
+    """One half of a streamline from (x, y) along ``sign`` * gradient; fills bx, by from index 0.
+
+    Returns (count, near): ``near`` is True where it ended within gap_min of another line.
+    """
     bx[0], by[0] = x, y
     n = 1
     px, py = 0.0, 0.0
@@ -109,12 +112,14 @@ def _integrate(gx, gy, geo, st, x, y, sign, ds, gap_min, flat, max_n, bx, by):
             break
         x1, y1 = x + ds * sign * vx, y + ds * sign * vy
         _, _, ok = _dir(gx, gy, geo, x1, y1, flat)
-        if not ok or _nearest(st, x1, y1, -1) < gap_min:
+        if not ok:
             break
+        if _nearest(st, x1, y1, -1) < gap_min:
+            return n, True
         bx[n], by[n] = x1, y1
         n += 1
         x, y, px, py = x1, y1, vx, vy
-    return n
+    return n, False
 
 
 @numba.njit(cache=True)
@@ -133,16 +138,17 @@ def _accept(st, xs, ys, line):
 
 @numba.njit(cache=True)
 def _trace(gx, gy, geo, st, x, y, ds, gap_min, flat, max_half, bx, by, cx, cy):
-    """The whole streamline through (x, y): (xs, ys) from its downhill end to its uphill end."""
-    nb = _integrate(gx, gy, geo, st, x, y, -1.0, ds, gap_min, flat, max_half, bx, by)
-    nf = _integrate(gx, gy, geo, st, x, y, 1.0, ds, gap_min, flat, max_half, cx, cy)
+    """The whole streamline through (x, y): (xs, ys) from its downhill end to its uphill end, and whether each end
+    stopped next to another line."""
+    nb, near_b = _integrate(gx, gy, geo, st, x, y, -1.0, ds, gap_min, flat, max_half, bx, by)
+    nf, near_f = _integrate(gx, gy, geo, st, x, y, 1.0, ds, gap_min, flat, max_half, cx, cy)
     xs = np.empty(nb + nf - 1)
     ys = np.empty(nb + nf - 1)
     for k in range(nb):
         xs[k], ys[k] = bx[nb - 1 - k], by[nb - 1 - k]
     for k in range(1, nf):
         xs[nb - 1 + k], ys[nb - 1 + k] = cx[k], cy[k]
-    return xs, ys
+    return xs, ys, near_b, near_f
 
 
 @numba.njit(cache=True)
@@ -194,10 +200,11 @@ def _valid(gx, gy, geo, st, x, y, gap_min, flat):
 
 
 @numba.njit(cache=True)
-def _run(gx, gy, geo, st, seeds, ds, gap_max, gap_min, flat, max_half, min_samples, starts):
+def _run(gx, gy, geo, st, seeds, ds, gap_max, gap_min, flat, max_half, min_samples, starts, near):
     """All streamlines: seeds are tried in order (the lattice sweep); each accepted line seeds its neighbours first.
 
-    ``starts`` (out) gets each line's first sample index; returns the number of lines.
+    ``starts`` (out) gets each line's first sample index, ``near`` whether its ends stopped next to another line;
+    returns the number of lines.
     """
     bx, by = np.empty(max_half), np.empty(max_half)
     cx, cy = np.empty(max_half), np.empty(max_half)
@@ -216,10 +223,11 @@ def _run(gx, gy, geo, st, seeds, ds, gap_max, gap_min, flat, max_half, min_sampl
             x, y = queue_x.pop(), queue_y.pop()  # the newest candidates first: neighbours of the last line
             if not _valid(gx, gy, geo, st, x, y, gap_min, flat):
                 continue
-            xs, ys = _trace(gx, gy, geo, st, x, y, ds, gap_min, flat, max_half, bx, by, cx, cy)
+            xs, ys, near_b, near_f = _trace(gx, gy, geo, st, x, y, ds, gap_min, flat, max_half, bx, by, cx, cy)
             if xs.shape[0] < min_samples or lines >= starts.shape[0] or st[9][0] + xs.shape[0] > cap:
                 continue
             starts[lines] = st[9][0]
+            near[lines, 0], near[lines, 1] = near_b, near_f
             _accept(st, xs, ys, lines)
             m = _seed_from(gx, gy, geo, st, xs, ys, lines, gap_max, gap_min, flat, step, cand)
             lines += 1
@@ -232,7 +240,7 @@ def _run(gx, gy, geo, st, seeds, ds, gap_max, gap_min, flat, max_half, min_sampl
 
 
 def evenly_spaced_streamlines(gx, gy, origin_mm, spacing_mm: float, *, gap_max_mm: float, gap_min_mm: float,
-                              flat_slope: float, ds_mm: float, seeds_mm) -> list[np.ndarray]:
+                              flat_slope: float, ds_mm: float, seeds_mm) -> tuple[list[np.ndarray], np.ndarray]:
     """Streamlines of the gradient field (gx, gy) whose neighbours stay between ``gap_min_mm`` and ``gap_max_mm``.
 
     Parameters
@@ -250,7 +258,9 @@ def evenly_spaced_streamlines(gx, gy, origin_mm, spacing_mm: float, *, gap_max_m
 
     Returns
     -------
-    list of (n, 2) float64 XY polylines, mm, each from its downhill end to its uphill end, n >= 3.
+    lines : list of (n, 2) float64 XY polylines, mm, each from its downhill end to its uphill end, n >= 3
+    near : (len(lines), 2) bool
+        Whether each line's downhill / uphill end stopped within gap_min of another line (not at the domain's edge).
     """
     gx = np.ascontiguousarray(gx, dtype=np.float64)
     gy = np.ascontiguousarray(gy, dtype=np.float64)
@@ -265,7 +275,9 @@ def evenly_spaced_streamlines(gx, gy, origin_mm, spacing_mm: float, *, gap_max_m
     st = (np.empty(cap), np.empty(cap), np.empty(cap, np.int64), np.full(ncx * ncy, -1, np.int64),
           np.empty(cap, np.int64), geo, float(cell), ncx, ncy, np.zeros(1, np.int64))
     starts = np.empty(cap // 3 + 1, np.int64)
+    near = np.zeros((starts.shape[0], 2), np.bool_)
     n_lines = _run(gx, gy, geo, st, np.ascontiguousarray(seeds_mm, dtype=np.float64), float(ds_mm),
-                   float(gap_max_mm), float(gap_min_mm), float(flat_slope), max_half, 3, starts)
+                   float(gap_max_mm), float(gap_min_mm), float(flat_slope), max_half, 3, starts, near)
     ends = list(starts[1:n_lines]) + [int(st[9][0])]
-    return [np.column_stack((st[0][a:b], st[1][a:b])) for a, b in zip(starts[:n_lines], ends, strict=True)]
+    lines = [np.column_stack((st[0][a:b], st[1][a:b])) for a, b in zip(starts[:n_lines], ends, strict=True)]
+    return lines, near[:n_lines]

@@ -11,13 +11,16 @@ Understood (Marlin semantics):
 * ``G21`` millimetres (the only unit accepted: ``G20`` inches is refused), ``G17`` XY plane;
 * retractions: E going back is remembered and the next E going forward refills it first, so only
   filament beyond the retraction is laid down (:attr:`Moves.deposit_mm`);
-* comments ``; ...`` and ``( ... )``, line numbers ``N..`` and ``*checksum`` (verified);
+* comments ``; ...`` and ``( ... )`` (an unclosed ``(`` comments out the rest of the line), line numbers ``N..``
+  and ``*checksum`` (verified); words run together (``G1X3E0.3``) are split at their letters, as firmware does;
 * PrusaSlicer/SuperSlicer/OrcaSlicer annotations ``;TYPE:name`` and ``;WIDTH:mm`` are kept per move.
 
 Every other code (M104, M106, T0, G4, ...) is ignored. Refused with a :class:`GCodeError` naming the
 line: inches (G20), volumetric E (M200 D>0), arcs outside the XY plane or with P turns, impossible arc
-radii, arcs needing more than :data:`MAX_ARC_CHORDS` chords, and any word whose value is missing (a
-truncated line), not a number, or not finite (NaN, inf).
+radii, arcs needing more than :data:`MAX_ARC_CHORDS` chords, ``;WIDTH:`` above
+:data:`~nozzlepath.paths.bead.MAX_BEAD_WIDTH_MM`, and any word whose value is missing (a truncated line), not
+a plain decimal number (scientific notation such as ``X1e5``, which firmware would read as ``X1 E5``), or not
+finite.
 """
 
 from __future__ import annotations
@@ -25,12 +28,14 @@ from __future__ import annotations
 import math
 import os
 import re
+from array import array
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..errors import GCodeError
 from ..fileio import read_input
+from ..paths.bead import MAX_BEAD_WIDTH_MM
 from ..tolerances import ARC_RADIUS_REL_EPS, ARC_SWEEP_EPS_RAD
 
 #: Largest distance between an arc and its chords (mm) when G2/G3 are split into G1 segments.
@@ -39,7 +44,31 @@ ARC_CHORD_TOL_MM = 1e-3
 MAX_ARC_CHORDS = 100_000
 
 _WORD = re.compile(r"([A-Z])([^A-Z]*)")
-_PAREN = re.compile(r"\([^)]*\)")
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)")
+# The command word (after an optional line number), spaces kept.
+_COMMAND = re.compile(r"\s*(?:N\s*[0-9]+\s*)?[A-Z]\s*[+-]?[0-9.]*", re.IGNORECASE)
+# A number run into a lower-case e and digits: scientific notation (1e400), which Marlin and Klipper read as two
+# words (X1 E400). Refused; an upper-case E run on (G1X3E0.3, compact G-code) is read as firmware reads it.
+_RUN_ON_E = re.compile(r"[0-9.]e[+-]?[0-9.]")
+#: Characters of a line quoted in an error message at most.
+QUOTE_CHARS = 120
+
+
+def _strip_parens(code: str) -> str:
+    """``code`` with every ``( ... )`` comment replaced by a space; an unclosed ``(`` comments out the rest.
+    Linear in the line's length."""
+    out, i = [], 0
+    while True:
+        a = code.find("(", i)
+        if a < 0:
+            out.append(code[i:])
+            return "".join(out)
+        out.append(code[i:a])
+        out.append(" ")
+        b = code.find(")", a + 1)
+        if b < 0:
+            return "".join(out)
+        i = b + 1
 
 
 @dataclass(frozen=True)
@@ -126,10 +155,14 @@ class _Reader:
         self.width = math.nan
         self.feature = -1
         self.feature_index: dict[str, int] = {}
-        self.rows: list[tuple] = []
+        self.rows = array("d")  # 12 numbers per move (see :meth:`emit`)
+        self.words_text = ""  # the current line's words after the command, as written
 
     def fail(self, lineno, text, why):
-        raise GCodeError(f"{self.source}, line {lineno}: {why} (line reads {text.strip()!r})")
+        shown = text.strip()
+        if len(shown) > QUOTE_CHARS:
+            shown = f"{shown[:QUOTE_CHARS]}... ({len(shown)} characters)"
+        raise GCodeError(f"{self.source}, line {lineno}: {why} (line reads {shown!r})")
 
     def words(self, lineno, text, code, bare_ok=False):
         """{letter: float} of the words after the command; GCodeError for missing or bad numbers.
@@ -137,22 +170,26 @@ class _Reader:
         ``bare_ok``: a letter without a number is a flag (G28 X) and reads as 0.
         """
         out = {}
+        run_on = _RUN_ON_E.search(self.words_text)
+        if run_on:
+            around = self.words_text[max(run_on.start() - 12, 0):run_on.end() + 6].split()[-1]
+            self.fail(lineno, text, f"{around!r} is scientific notation, which firmware reads as two words "
+                      "(X1e5 as X1 E5): write plain decimals")
         for letter, value in _WORD.findall(code):
             if not value and bare_ok:
                 out[letter] = 0.0
                 continue
             if not value:
                 self.fail(lineno, text, f"{letter} has no number (truncated or garbled line)")
-            try:
-                v = float(value)
-            except ValueError:
-                self.fail(lineno, text, f"{letter}{value} is not a number")
+            if not _NUMBER.fullmatch(value):
+                self.fail(lineno, text, f"{letter}{value[:QUOTE_CHARS]} is not a number")
+            v = float(value)
             if not math.isfinite(v):
                 self.fail(lineno, text, f"{letter}{value} is not a finite number")
             out[letter] = v
         return out
 
-    def comment(self, text):
+    def comment(self, text, lineno, line):
         body = text.strip()
         if body.startswith("TYPE:"):
             name = body[5:].strip()
@@ -162,6 +199,9 @@ class _Reader:
                 w = float(body[6:])
             except ValueError:
                 return
+            if math.isfinite(w) and w > MAX_BEAD_WIDTH_MM:
+                self.fail(lineno, line, f";WIDTH:{body[6:].strip()[:40]} is not a bead width (at most "
+                          f"{MAX_BEAD_WIDTH_MM:g} mm)")
             self.width = w if math.isfinite(w) and w > 0 else math.nan
 
     def emit(self, lineno, end, de):
@@ -174,7 +214,7 @@ class _Reader:
             self.retracted -= refill
             deposit = de - refill
         p = self.pos
-        self.rows.append((p[0], p[1], p[2], end[0], end[1], end[2], de, deposit, self.feed, lineno,
+        self.rows.extend((p[0], p[1], p[2], end[0], end[1], end[2], de, deposit, self.feed, lineno,
                           self.width, self.feature))
         self.pos = list(end)
 
@@ -232,6 +272,8 @@ class _Reader:
         else:
             self.fail(lineno, text, "an arc needs a centre (I, J) or a radius (R)")
         radius = math.hypot(x0 - cx, y0 - cy)
+        if not (math.isfinite(cx) and math.isfinite(cy) and math.isfinite(radius)):
+            self.fail(lineno, text, "the arc's centre or radius is beyond the range of floating point")
         if radius == 0:
             self.fail(lineno, text, "arc centre coincides with its start")
         a0 = math.atan2(y0 - cy, x0 - cx)
@@ -242,9 +284,11 @@ class _Reader:
         else:
             sweep = sweep + 2 * math.pi if sweep <= ARC_SWEEP_EPS_RAD else sweep
         step = 2 * math.acos(max(1 - ARC_CHORD_TOL_MM / radius, -1.0)) if radius > ARC_CHORD_TOL_MM else math.pi
-        n = max(1, math.ceil(abs(sweep) / step))
+        if step == 0.0:  # 1 - tol / radius rounds to 1: the half-angle from its sine instead
+            step = 4 * math.asin(math.sqrt(ARC_CHORD_TOL_MM / (2 * radius)))
+        n = max(1, math.ceil(abs(sweep) / step)) if step > 0 else math.inf
         if n > MAX_ARC_CHORDS:
-            self.fail(lineno, text, f"an arc of radius {radius:.6g} mm would need {n} chords within "
+            self.fail(lineno, text, f"an arc of radius {radius:.6g} mm would need {n:.6g} chords within "
                       f"{ARC_CHORD_TOL_MM} mm (at most {MAX_ARC_CHORDS})")
         for k in range(1, n + 1):
             t = k / n
@@ -279,9 +323,9 @@ class _Reader:
     def line(self, lineno, text):
         code, sep, tail = text.partition(";")
         if sep:
-            self.comment(tail)
+            self.comment(tail, lineno, text)
         if "(" in code:
-            code = _PAREN.sub(" ", code)
+            code = _strip_parens(code)
         code = code.strip()
         if not code:
             return
@@ -297,6 +341,8 @@ class _Reader:
             if got != expected:
                 self.fail(lineno, text, f"checksum mismatch: the line's bytes give {got}, it says *{expected}")
             code = body
+        command = _COMMAND.match(code)
+        self.words_text = code[command.end():] if command else ""
         code = code.upper().replace(" ", "").replace("\t", "")
         if code.startswith("N"):
             m = re.match(r"N[0-9]+", code)
@@ -345,7 +391,7 @@ class _Reader:
                     self.fail(lineno, text, "volumetric extrusion (M200 D>0) is not supported; use E in mm of filament")
 
     def moves(self, lines_read) -> Moves:
-        rows = np.array(self.rows, dtype=np.float64).reshape(-1, 12)
+        rows = np.frombuffer(self.rows, dtype=np.float64).reshape(-1, 12)
         names = tuple(sorted(self.feature_index, key=self.feature_index.get))
         return Moves(
             start_mm=np.ascontiguousarray(rows[:, 0:3]),

@@ -231,3 +231,59 @@ def test_real_prusaslicer_positions_match_an_independent_parser():
             assert end_of_line[line.line_index + 1].tolist() == pytest.approx([pos["X"], pos["Y"], pos["Z"]], abs=1e-12)
             checked += 1
     assert checked > 500
+
+
+# --- issue 13: numbers never split, bounded work per line, bounded echo ---------------------------------------
+
+
+@pytest.mark.parametrize("word", ["X1e400", "X1e5", "X1.5e-3", "Y2e+1", "E1e2"])
+def test_scientific_notation_refused_never_split(word):
+    with pytest.raises(GCodeError, match=r"line 2: .*scientific notation"):
+        parse_gcode(f"G1 X0 Y0 E0\nG1 {word} F600\n")
+
+
+def test_compact_words_read_as_firmware_reads_them():
+    m = parse_gcode("G1 X0 Y0 E0\nG1X3E0.3\n")
+    assert m.end_mm[-1].tolist() == [3.0, 0.0, 0.0] and m.e_mm[-1] == pytest.approx(0.3)
+
+
+@pytest.mark.parametrize("value", ["1_0", "--1", "1.2.3", "+-1"])
+def test_python_only_number_spellings_refused(value):
+    with pytest.raises(GCodeError, match="is not a number"):
+        parse_gcode(f"G1 X{value} Y0\n")
+
+
+def test_unclosed_paren_comments_out_the_rest_of_the_line():
+    # 200k unclosed parens were a quadratic regex scan (74 s); the scan is now linear.
+    m = parse_gcode("G1 X1 Y1 E1 " + "(" * 200_000 + "\nG1 X2 (a) Y2 (b\n")
+    assert m.end_mm.tolist() == [[1.0, 1.0, 0.0], [2.0, 2.0, 0.0]]
+
+
+@pytest.mark.parametrize("arc", ["G2 X0 Y0.001 I1e13 J0", "G2 X0 Y0 I1e300 J0", "G2 X1 Y0 R1e200",
+                                 "G2 X1 Y0 R1e155"])
+def test_huge_arc_radius_refused_not_a_crash(arc):
+    with pytest.raises(GCodeError, match="line 2: .*(chords|range of floating point)"):
+        parse_gcode(f"G1 X0 Y0\n{_plain(arc)} E1\n")
+
+
+def _plain(line):
+    """The arc with its exponents written out (scientific notation is refused)."""
+    out = []
+    for word in line.split():
+        if "e" in word:
+            letter, mantissa, exp = word[0], *word[1:].split("e")
+            out.append(letter + str(int(mantissa)) + "0" * int(exp))
+        else:
+            out.append(word)
+    return " ".join(out)
+
+
+def test_huge_width_annotation_refused_naming_the_line():
+    with pytest.raises(GCodeError, match=r"line 2: ;WIDTH:1000000 is not a bead width \(at most 50 mm\)"):
+        parse_gcode("G1 X0 Y0\n;WIDTH:1000000\nG1 X1 E1\n")
+
+
+def test_error_echo_is_bounded():
+    with pytest.raises(GCodeError) as exc:
+        parse_gcode("G1 X" + "1" * 50 + "Q" * 1_000_000 + "\n")
+    assert len(str(exc.value)) < 600 and "characters)" in str(exc.value)

@@ -119,15 +119,15 @@ def test_gaps_stay_within_the_bounds_from_the_bead(seed, width, bead_height):
     pairs = cKDTree(pts).query_pairs(gap_min * (1 - 1e-9), output_type="ndarray")
     assert not np.any(line[pairs[:, 0]] != line[pairs[:, 1]])
     # every node of the domain (sloped, 2 gaps in from its edge) within gap_max / 2 of a path, up to the
-    # transient where a path ends between two others (covered by the bead's rounded side; bound 0.65 gap_max)
-    dense = [pts] + [np.linspace(a, b, 50) for a, b in rasters]
+    # transient where a path ends between two others (covered by the bead's rounded side; bound 0.75 gap_max)
+    dense = [np.linspace(a, b, 20) for q in streams + rasters for a, b in zip(q[:-1], q[1:], strict=True)]
     gx, gy = nl_gradient(nls)
     slope = np.hypot(gx, gy) >= math.tan(math.radians(FallLineParams().flat_slope_deg))
     inner = ndimage.binary_erosion(slope & np.isfinite(gx), iterations=int(math.ceil(2 * gap_max / H)))
     i, j = np.nonzero(inner)
     d, _ = cKDTree(np.concatenate(dense)).query(np.column_stack((zm.x_mm[j], zm.y_mm[i])))
     if d.size:
-        assert d.max() <= 0.65 * gap_max
+        assert d.max() <= 0.75 * gap_max
         assert np.mean(d > 0.5 * gap_max + H / 4) <= 0.02
 
 

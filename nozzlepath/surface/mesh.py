@@ -177,7 +177,9 @@ def read_mesh(path, *, units: str | None = None) -> np.ndarray:
         raise SurfaceError(f"{path}: {int(bad.sum())} of {len(tri)} triangles have NaN or infinite vertex "
                            f"coordinates (first: triangle {int(np.argmax(bad))})")
     file_units = _UNIT_NAMES.get(str(scene.metadata.get("units", "")).lower()) if kind == "3mf" else None
-    tri = tri * UNITS_MM[units or file_units or "mm"]
+    scale = UNITS_MM[units or file_units or "mm"]
+    if scale != 1.0:
+        tri *= scale
     check_mesh(tri, path)
     return tri
 
@@ -187,7 +189,8 @@ def check_mesh(tri: np.ndarray, name: str) -> None:
     area2 = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
     if not (area2 > 0).any():
         raise SurfaceError(f"{name}: all {len(tri)} triangles are degenerate (zero area): no surface")
-    size = tri.reshape(-1, 3).max(axis=0) - tri.reshape(-1, 3).min(axis=0)
+    lo, hi = _bounds(tri)
+    size = hi - lo
     if size.max() > MAX_PART_MM:
         raise SurfaceError(f"{name}: the part measures {size[0]:.6g} x {size[1]:.6g} x {size[2]:.6g} mm, larger "
                            f"than any printer ({MAX_PART_MM:g} mm): the file is probably in other units (um?) or "
@@ -199,13 +202,21 @@ def check_mesh(tri: np.ndarray, name: str) -> None:
 
 
 def open_edge_count(tri: np.ndarray) -> int:
-    """Number of edges used by exactly one triangle, vertices matched by exact coordinates."""
-    _, vid = np.unique(tri.reshape(-1, 3), axis=0, return_inverse=True)
-    f = vid.reshape(-1, 3)
-    edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
-    edges = edges[edges[:, 0] != edges[:, 1]]
-    _, counts = np.unique(edges[:, 0] * (int(vid.max()) + 1) + edges[:, 1], return_counts=True)
-    return int((counts == 1).sum())
+    """Number of edges used by exactly one triangle, vertices matched by their exact coordinates.
+
+    Edges are matched through a 64-bit hash of their end points' coordinate bits (two edges are taken as
+    one only on a hash collision, about 1e-7 for 3 M edges: this count feeds a warning, nothing else).
+    """
+    bits = np.ascontiguousarray(tri + 0.0).view(np.uint64)  # + 0.0: -0.0 and 0.0 are one coordinate
+    v = (bits[..., 0] * np.uint64(0x9E3779B97F4A7C15)) ^ (bits[..., 1] * np.uint64(0xC2B2AE3D27D4EB4F)) ^ (
+        bits[..., 2] * np.uint64(0x165667B19E3779F9))  # (n, 3) vertex hashes
+    a, b = v.ravel(), v[:, [1, 2, 0]].ravel()
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    edges = np.sort(((lo * np.uint64(0xD6E8FEB86659FD93)) ^ hi)[a != b])
+    single = np.ones(edges.size, dtype=bool)
+    single[1:] &= edges[1:] != edges[:-1]
+    single[:-1] &= edges[:-1] != edges[1:]
+    return int(single.sum())
 
 
 def rotate(tri: np.ndarray, rotate_x_deg: float, rotate_y_deg: float) -> np.ndarray:
@@ -241,22 +252,25 @@ def _has_area(z: np.ndarray) -> bool:
     return bool((f[:-1, :-1] & f[1:, :-1] & f[:-1, 1:] & f[1:, 1:]).any())
 
 
-def _envelope_grid(tri: np.ndarray, h: float):
-    """(z, (x0, y0)) of the top envelope on the grid anchored at the bounding box's (x_min, y_min)."""
-    lo, hi = tri[..., :2].reshape(-1, 2).min(axis=0), tri[..., :2].reshape(-1, 2).max(axis=0)
+def _bounds(tri: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """((x, y, z) minimum, maximum) over all vertices, mm."""
+    return tri.min(axis=(0, 1)), tri.max(axis=(0, 1))
+
+
+def _envelope_grid(tri: np.ndarray, lo: np.ndarray, hi: np.ndarray, h: float) -> np.ndarray:
+    """The top envelope on the grid anchored at the bounding box's (x_min, y_min) = ``lo[:2]``."""
     xs, ys = grid_nodes(lo[0], hi[0], h), grid_nodes(lo[1], hi[1], h)
     check_grid_size(len(ys), len(xs), h)
-    return top_envelope(tri, xs, ys, h), (float(lo[0]), float(lo[1]))
+    return top_envelope(tri, xs, ys, h)
 
 
-def _working_spacing(tri: np.ndarray, h: float) -> float | None:
+def _working_spacing(tri: np.ndarray, lo: np.ndarray, hi: np.ndarray, h: float) -> float | None:
     """The largest h / 2^k (k <= 20) at which the top envelope has a cell of material, or None."""
-    lo, hi = tri[..., :2].reshape(-1, 2).min(axis=0), tri[..., :2].reshape(-1, 2).max(axis=0)
     for k in range(1, 21):
         s = h / 2**k
         if (math.floor((hi[0] - lo[0]) / s) + 1) * (math.floor((hi[1] - lo[1]) / s) + 1) > MAX_GRID_NODES:
             return None
-        if _has_area(_envelope_grid(tri, s)[0]):
+        if _has_area(_envelope_grid(tri, lo, hi, s)):
             return s
     return None
 
@@ -275,22 +289,21 @@ def mesh_zmap(tri, params: MeshParams | None = None, placement: Placement | None
         The mesh's name for messages.
     """
     params, placement = params or MeshParams(), placement or Placement()
-    tri = rotate(np.asarray(tri, dtype=np.float64), params.rotate_x_deg, params.rotate_y_deg)
+    tri = rotate(np.ascontiguousarray(tri, dtype=np.float64), params.rotate_x_deg, params.rotate_y_deg)
     h = params.spacing_mm
-    z, own = _envelope_grid(tri, h)
+    lo, hi = _bounds(tri)
+    z = _envelope_grid(tri, lo, hi, h)
     if not _has_area(z):
-        size = tri.reshape(-1, 3).max(axis=0) - tri.reshape(-1, 3).min(axis=0)
-        s = _working_spacing(tri, h)
+        size = hi - lo
+        s = _working_spacing(tri, lo, hi, h)
         hint = (f"a spacing of {_round_down(s)} mm would work" if s is not None
                 else "no finer spacing gives it one (is every triangle vertical?)")
         raise SurfaceError(f"{name}: its top has no area at spacing {h:g} mm (no grid cell with four material "
                            f"corners; the part measures {size[0]:.4g} x {size[1]:.4g} x {size[2]:.4g} mm): {hint}; "
                            f"a file in inches or metres needs --units inch or --units m")
     if not params.keep_z:
-        z = z - tri[..., 2].min()
-    lo = tri[..., :2].reshape(-1, 2).min(axis=0)
-    extent = tri[..., :2].reshape(-1, 2).max(axis=0) - lo
-    return ZMap(z, h, placement.origin(own, extent))
+        z -= lo[2]
+    return ZMap(z, h, placement.origin(lo[:2], hi[:2] - lo[:2]))
 
 
 def load_mesh(path, params: MeshParams | None = None, placement: Placement | None = None) -> ZMap:
@@ -310,6 +323,6 @@ def footprint_rings(tri, params: MeshParams, zmap: ZMap) -> list[np.ndarray]:
     poly = projected(mesh, normal=(0.0, 0.0, 1.0))
     if poly is None:
         return []
-    shift = np.asarray(zmap.origin_mm) - tri[..., :2].reshape(-1, 2).min(axis=0)
+    shift = np.asarray(zmap.origin_mm) - _bounds(tri)[0][:2]
     polys = getattr(poly, "geoms", [poly])
     return [np.asarray(r.coords)[:, :2] + shift for p in polys for r in (p.exterior, *p.interiors)]

@@ -9,7 +9,7 @@ import warnings
 
 from ..checks import parse_pair
 from ..cspace.nozzle import Nozzle, load_nozzle, nozzle_from_mapping
-from ..errors import NozzlePathError, ParameterError, SurfaceWarning, UnprintableError
+from ..errors import NozzleError, NozzlePathError, ParameterError, SurfaceWarning, UnprintableError
 from ..surface.load import load_surface
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_UNPRINTABLE = 0, 2, 3
@@ -62,10 +62,28 @@ _NOZZLE_FLAGS = ("tip_diameter", "half_angle", "cone_height", "body_diameter", "
                  "block_offset", "aperture", "filament_diameter")
 
 
+# How a Nozzle refusal starts -> the fields it is about (longest first where one name starts another).
+_NOZZLE_MESSAGE_FIELDS = (("tip_diameter", ("tip_diameter",)), ("half_angle", ("half_angle",)),
+                          ("cone_height", ("cone_height",)), ("body_diameter", ("body_diameter",)),
+                          ("block_height", ("block_height",)), ("block_offset", ("block_offset",)),
+                          ("block offset", ("block_offset",)), ("block", ("block",)),
+                          ("a heater block", ("block", "block_height")), ("aperture", ("aperture",)),
+                          ("filament_diameter", ("filament_diameter",)))
+
+
 def nozzle_from_args(args) -> Nozzle:
+    """The nozzle of ``--nozzle FILE`` with the nozzle flags over it; a refusal names the flag the user typed."""
     base = load_nozzle(args.nozzle) if args.nozzle else Nozzle()
     given = {k: getattr(args, k) for k in _NOZZLE_FLAGS if getattr(args, k) is not None}
-    return nozzle_from_mapping(given, base=base) if given else base
+    try:
+        return nozzle_from_mapping(given, base=base) if given else base
+    except NozzleError as exc:
+        text = str(exc)
+        fields = next((f for start, f in _NOZZLE_MESSAGE_FIELDS if text.startswith(start)), ())
+        flags = [f"--{k.replace('_', '-')}" for k in fields if k in given]
+        if flags:
+            raise NozzleError(f"{'/'.join(flags)}: {text}") from None
+        raise
 
 
 def surface_from_args(args):

@@ -20,13 +20,15 @@ import math
 import os
 from dataclasses import dataclass, fields
 
-from ..checks import number, parse_pair
+from ..checks import number, parse_pair, shown
 from ..errors import NozzleError
 from ..fileio import read_input
 from ..tolerances import DIAMETER_EPS_MM
 
 # No part of a printer's nozzle is a metre long; the bound keeps every computation in range.
 MAX_LENGTH_MM = 1000.0
+#: Largest nozzle file read (bytes): a nozzle is a dozen numbers.
+MAX_NOZZLE_FILE_BYTES = 1 << 20
 
 
 def _finite(name, value, **bounds):
@@ -161,7 +163,10 @@ def nozzle_from_mapping(values: dict, base: Nozzle | None = None) -> Nozzle:
     known = set(FIELD_NAMES) | set(FIELD_NAMES.values())
     unknown = sorted(set(values) - known)
     if unknown:
-        raise NozzleError(f"unknown nozzle field(s) {unknown}; valid fields: {sorted(FIELD_NAMES)}")
+        listed = ", ".join(shown(k) for k in unknown[:5])
+        if len(unknown) > 5:
+            listed += f" and {len(unknown) - 5} more"
+        raise NozzleError(f"unknown nozzle field(s) {listed}; valid fields: {sorted(FIELD_NAMES)}")
     changes = {}
     for key, value in values.items():
         attr = FIELD_NAMES.get(key, key)
@@ -176,7 +181,7 @@ def nozzle_from_mapping(values: dict, base: Nozzle | None = None) -> Nozzle:
 def load_nozzle(path) -> Nozzle:
     """Read a nozzle from a TOML or JSON file with the fields of ``FIELD_NAMES``."""
     path = os.fspath(path)
-    raw = read_input(path, "nozzle file", NozzleError)
+    raw = read_input(path, "nozzle file", NozzleError, max_bytes=MAX_NOZZLE_FILE_BYTES)
     try:
         if path.lower().endswith(".toml"):
             import tomllib
@@ -185,9 +190,15 @@ def load_nozzle(path) -> Nozzle:
         else:
             data = json.loads(raw.decode("utf-8"))
     except (ValueError, UnicodeDecodeError) as exc:
-        raise NozzleError(f"cannot parse nozzle file {path}: {exc}") from None
+        raise NozzleError(f"cannot parse nozzle file {path}: {str(exc)[:200]}") from None
+    except RecursionError:
+        raise NozzleError(f"cannot parse nozzle file {path}: nested too deeply (a nozzle is one table of "
+                          "fields)") from None
     if isinstance(data, dict) and isinstance(data.get("nozzle"), dict):
         data = data["nozzle"]
     if not isinstance(data, dict):
         raise NozzleError(f"nozzle file {path} must hold a table/object of fields")
-    return nozzle_from_mapping(data)
+    try:
+        return nozzle_from_mapping(data)
+    except NozzleError as exc:
+        raise NozzleError(f"nozzle file {path}: {exc}") from None

@@ -151,7 +151,7 @@ def _read_npy(fh, where: str, available: int, limit: int) -> np.ndarray:
         reader = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
         shape, fortran, dtype = reader(fh)
     except (ValueError, EOFError, OSError) as exc:
-        raise SurfaceError(f"{where} is not a readable .npy array: {str(exc)[:200]}") from None
+        raise SurfaceError(f"cannot read {where}: not a .npy array ({str(exc)[:200]})") from None
     _check_dtype(dtype, where)
     count = math.prod(shape)
     if count * 8 > limit:
@@ -199,7 +199,7 @@ def load_zmap(path, spacing_mm: float | None = None) -> ZMap:
         size = os.fstat(fh.fileno()).st_size
         try:
             if ext == ".npy":
-                z = _read_npy(fh, path, size, limit)
+                z = _read_npy(fh, f"surface file {path}", size, limit)
                 return ZMap(z, DEFAULT_SPACING_MM if spacing_mm is None else spacing_mm)
             return _load_npz(fh, path, spacing_mm, limit)
         except (OSError, zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError, RuntimeError) as exc:
@@ -213,11 +213,11 @@ def _load_npz(fh, path, spacing_mm, limit) -> ZMap:
             raise SurfaceError(f"{path}: .npz must hold key 'z' (found {sorted(names)[:20]})")
         if "spacing" not in names and spacing_mm is None:
             raise SurfaceError(f"{path}: .npz must hold key 'spacing' (mm) or pass a spacing")
-        z = _npz_member(zf, "z", path, limit)
+        z = _npz_member(zf, "z", f"surface file {path}", limit)
         if spacing_mm is None:
-            spacing = _npz_member(zf, "spacing", path, limit, small=True)
+            spacing = _npz_member(zf, "spacing", f"surface file {path}", limit, small=True)
             if spacing.size != 1:
                 raise SurfaceError(f"{path}: 'spacing' must be one number (mm), got shape {spacing.shape}")
             spacing_mm = spacing.item()
-        origin = _npz_member(zf, "origin", path, limit, small=True)
+        origin = _npz_member(zf, "origin", f"surface file {path}", limit, small=True)
         return ZMap(z, spacing_mm, (0.0, 0.0) if origin is None else origin)

@@ -38,15 +38,19 @@ def add_parser(sub):
                    help=f"path width w, the largest pick spacing (default {_P.width_mm})")
     g.add_argument("--lambda-max", type=float, default=_P.lambda_max_mm, metavar="MM",
                    help=f"largest step length between NL-points (default {_P.lambda_max_mm})")
-    g.add_argument("--tol", type=float, default=_P.tol_mm, metavar="MM",
+    g.add_argument("--tol", type=float, metavar="MM",
                    help=f"tolerance: chord sagitta and line check, and reach unless --reach-tol "
-                        f"(default {_P.tol_mm})")
+                        f"(default {_P.tol_mm}; 0.003 with --quality)")
     g.add_argument("--reach-tol", type=float, metavar="MM",
                    help="largest tip-to-design gap the printability check accepts (default: --tol)")
     g.add_argument("--angle", type=float, default=_P.angle_deg, metavar="DEG",
                    help="feed direction, degrees counter-clockwise from +x (default 0)")
-    g.add_argument("--pattern", choices=PATTERNS, default=_P.pattern,
-                   help="oneway: every pass along +feed (the paper's, default); zigzag: alternate")
+    g.add_argument("--pattern", choices=PATTERNS,
+                   help="oneway: every pass along +feed (the paper's, default); zigzag: alternate; "
+                        "fall-line: paths along the surface's gradient, flat regions rastered")
+    g.add_argument("--quality", action="store_true",
+                   help="the smoothest top: --pattern fall-line --extrusion bead --bead-height 0.1 --tol 0.003 "
+                        "(flags given explicitly win)")
     g.add_argument("--pick-schedule", metavar="V:S[,V:S...]",
                    help="from pick coordinate V (mm from the first pass) on, pick spacing at most S mm")
     g.add_argument("--allow-unprintable", action="store_true",
@@ -56,9 +60,11 @@ def add_parser(sub):
     g.add_argument("--clearance", type=float, default=_P.clearance_mm, metavar="MM",
                    help=f"travel height above everything the travel passes (default {_P.clearance_mm})")
     e = p.add_argument_group("extrusion")
-    e.add_argument("--extrusion", choices=EXTRUSION_MODELS, default="paper",
-                   help="paper: dE = dl * d_n^2 / d_f^2 (eq. 2, default); bead: dE = w * h_bead * dl / (pi d_f^2 / 4)")
-    e.add_argument("--bead-height", type=float, metavar="MM", help="bead height of --extrusion bead (default 0.2)")
+    e.add_argument("--extrusion", choices=EXTRUSION_MODELS,
+                   help="paper: dE = dl * d_n^2 / d_f^2 (eq. 2, default); bead: dE = w * h_bead * dl / (pi d_f^2 / 4) "
+                        "(default of fall-line)")
+    e.add_argument("--bead-height", type=float, metavar="MM",
+                   help="bead height of --extrusion bead (default 0.2; 0.1 for fall-line)")
     e.add_argument("--flow", type=float, default=1.0, help="flow multiplier on every dE (default 1)")
     e.add_argument("--relative-e", action="store_true", help="relative E (M83) instead of absolute (M82)")
     e.add_argument("--retract", type=float, default=_M.retract_mm, metavar="MM",
@@ -126,13 +132,22 @@ def params_from_args(args):
 
 
 def _params(args):
+    from ..paths.fall_line import QUALITY
+
+    pick = lambda value, key, plain: value if value is not None else (QUALITY[key] if args.quality else plain)  # noqa: E731
+    pattern = pick(args.pattern, "pattern", _P.pattern)
+    fall = pattern == "fall-line"
+    model = args.extrusion if args.extrusion is not None else ("bead" if fall or args.quality else "paper")
+    bead_height = args.bead_height
+    if bead_height is None and model == "bead" and (fall or args.quality):
+        bead_height = QUALITY["bead_height_mm"]
     plan_params = PlanParams(
-        width_mm=args.width, lambda_max_mm=args.lambda_max, tol_mm=args.tol, angle_deg=args.angle,
-        pattern=args.pattern, pick_schedule_mm=_schedule(args.pick_schedule),
+        width_mm=args.width, lambda_max_mm=args.lambda_max, tol_mm=pick(args.tol, "tol_mm", _P.tol_mm),
+        angle_deg=args.angle, pattern=pattern, pick_schedule_mm=_schedule(args.pick_schedule),
         allow_unprintable=args.allow_unprintable, clearance_mm=args.clearance, reach_tol_mm=args.reach_tol,
         perimeters=not args.no_perimeters,
     )
-    extrusion = ExtrusionParams(model=args.extrusion, flow=args.flow, bead_height_mm=args.bead_height)
+    extrusion = ExtrusionParams(model=model, flow=args.flow, bead_height_mm=bead_height)
     machine = MachineParams(
         feed_mm_min=args.feed, travel_feed_mm_min=args.travel_feed, retract_mm=args.retract,
         relative_e=args.relative_e,

@@ -1,0 +1,59 @@
+"""``--printer`` for every verb that writes G-code: the profile, its defaults, placement and the report keys."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..gcode.printer import DEFAULT_PRINTER, PrinterProfile, builtin_names, resolve_printer
+
+
+def add_printer_args(p) -> None:
+    g = p.add_argument_group("printer")
+    g.add_argument("--printer", metavar="NAME|FILE.toml|none",
+                   help=f"printer profile: a built-in one ({', '.join(builtin_names())}; default {DEFAULT_PRINTER}), "
+                        "a TOML file, or 'none' for the bare toolpath (no start/end code, annotations or feed "
+                        "limits). With a printer the part is centred on the bed unless --offset is given")
+
+
+def printer_from_args(args) -> PrinterProfile | None:
+    """The profile ``--printer`` names (None for 'none'); ParameterError naming the flag."""
+    try:
+        return resolve_printer(args.printer)
+    except ParameterError as exc:
+        raise ParameterError(f"--printer: {exc}") from None
+
+
+def printer_inputs(args) -> dict:
+    """The profile file among a call's inputs (so no output overwrites it)."""
+    spec = args.printer
+    return {"--printer": spec} if spec is not None and spec.endswith(".toml") else {}
+
+
+def clearance_default_mm(printer: PrinterProfile | None, plain_mm: float) -> float:
+    """Travel clearance when none is given: the printer's z-hop, else ``plain_mm``."""
+    return plain_mm if printer is None else printer.z_hop_mm
+
+
+def machine_for_printer(machine, printer: PrinterProfile | None, *, retract_given: bool, offset_given: bool,
+                        toolpath=None):
+    """``machine`` with the printer's retraction (unless given) and, with a toolpath, the part centred on its bed."""
+    if printer is None:
+        return machine
+    changes = {"retract_feed_mm_min": printer.retract_feed_mm_min}
+    if not retract_given:
+        changes["retract_mm"] = printer.retract_mm
+    if toolpath is not None and not offset_given:
+        from ..gcode.write import centred_offset_mm
+
+        changes["offset_mm"] = centred_offset_mm(toolpath, printer)
+    return dataclasses.replace(machine, **changes)
+
+
+def travel_report(travels) -> dict:
+    """``lifts`` (travels that rise) and ``z_travel_mm`` (the sum of |dz| over every travel, mm)."""
+    dz = [np.diff(np.asarray(t, float)[:, 2]) for t in travels]
+    return {"lifts": int(sum(bool((d > 0).any()) for d in dz)),
+            "z_travel_mm": float(sum(np.abs(d).sum() for d in dz))}

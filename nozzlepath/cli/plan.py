@@ -18,6 +18,14 @@ from .common import (
     surface_inputs,
 )
 from .paths import require_suffix
+from .printer_args import (
+    add_printer_args,
+    clearance_default_mm,
+    machine_for_printer,
+    printer_from_args,
+    printer_inputs,
+    travel_report,
+)
 
 _P, _M = PlanParams(), MachineParams()
 
@@ -57,8 +65,9 @@ def add_parser(sub):
                    help="plan on the NL-surface even where the nozzle cannot reach the design (still collision-free)")
     g.add_argument("--no-perimeters", action="store_true",
                    help="leave out the boundary loops printed before the passes (the paper's passes alone)")
-    g.add_argument("--clearance", type=float, default=_P.clearance_mm, metavar="MM",
-                   help=f"travel height above everything the travel passes (default {_P.clearance_mm})")
+    g.add_argument("--clearance", type=float, metavar="MM",
+                   help=f"travel height above everything the travel passes (default: the printer's z-hop; "
+                        f"{_P.clearance_mm} with --printer none)")
     e = p.add_argument_group("extrusion")
     e.add_argument("--extrusion", choices=EXTRUSION_MODELS,
                    help="paper: dE = dl * d_n^2 / d_f^2 (eq. 2, default); bead: dE = w * h_bead * dl / (pi d_f^2 / 4) "
@@ -67,8 +76,9 @@ def add_parser(sub):
                    help="bead height of --extrusion bead (default 0.2; 0.1 for fall-line)")
     e.add_argument("--flow", type=float, default=1.0, help="flow multiplier on every dE (default 1)")
     e.add_argument("--relative-e", action="store_true", help="relative E (M83) instead of absolute (M82)")
-    e.add_argument("--retract", type=float, default=_M.retract_mm, metavar="MM",
-                   help="filament retracted before each travel and restored after it (default 0)")
+    e.add_argument("--retract", type=float, metavar="MM",
+                   help="filament retracted before each travel and restored after it (default: the printer's; "
+                        "0 with --printer none)")
     m = p.add_argument_group("machine")
     m.add_argument("--feed", type=float, default=_M.feed_mm_min, metavar="MM_MIN",
                    help=f"print feed rate of G1 moves (default {_M.feed_mm_min:g})")
@@ -78,6 +88,7 @@ def add_parser(sub):
     m.add_argument("--footer", metavar="FILE", help="machine-specific end G-code placed after the generic footer")
     m.add_argument("--offset", metavar="X,Y", help="G-code X,Y of grid node (0, 0) in mm (default 0,0)")
     m.add_argument("--z-offset", type=float, default=_M.z_offset_mm, metavar="MM", help="added to every Z (default 0)")
+    add_printer_args(p)
     o = p.add_argument_group("reports")
     o.add_argument("--json", metavar="REPORT", help="write the plan report as JSON (keys in the README)")
     o.add_argument("--plot", metavar="PNG", help="plot NL-points and NL-lines over the surface, and E per NL-point")
@@ -144,12 +155,15 @@ def _params(args):
     plan_params = PlanParams(
         width_mm=args.width, lambda_max_mm=args.lambda_max, tol_mm=pick(args.tol, "tol_mm", _P.tol_mm),
         angle_deg=args.angle, pattern=pattern, pick_schedule_mm=_schedule(args.pick_schedule),
-        allow_unprintable=args.allow_unprintable, clearance_mm=args.clearance, reach_tol_mm=args.reach_tol,
+        allow_unprintable=args.allow_unprintable, reach_tol_mm=args.reach_tol,
+        clearance_mm=args.clearance if args.clearance is not None else clearance_default_mm(
+            printer_from_args(args), _P.clearance_mm),
         perimeters=not args.no_perimeters,
     )
     extrusion = ExtrusionParams(model=model, flow=args.flow, bead_height_mm=bead_height)
     machine = MachineParams(
-        feed_mm_min=args.feed, travel_feed_mm_min=args.travel_feed, retract_mm=args.retract,
+        feed_mm_min=args.feed, travel_feed_mm_min=args.travel_feed,
+        retract_mm=args.retract if args.retract is not None else _M.retract_mm,
         relative_e=args.relative_e,
         offset_mm=parse_xy(args.offset, "--offset") if args.offset is not None else (0.0, 0.0),
         z_offset_mm=args.z_offset, header=_read_text(args.header, "--header"),
@@ -159,14 +173,15 @@ def _params(args):
 
 
 def run(args) -> int:
-    from ..gcode.write import gcode_text
+    from ..gcode.write import render_gcode
     from ..paths.planner import plan
 
     plan_params, extrusion, machine = params_from_args(args)
+    printer = printer_from_args(args)
     require_suffix(args.output, ".gcode", "-o/--output")
     require_suffix(args.json, ".json", "--json")
     require_suffix(args.plot, ".png", "--plot")
-    inputs = dict(surface_inputs(args), **{"--header": args.header, "--footer": args.footer})
+    inputs = dict(surface_inputs(args), **{"--header": args.header, "--footer": args.footer}, **printer_inputs(args))
     outputs = {"-o/--output": args.output, "--json": args.json, "--plot": args.plot}
     check_outputs(inputs, outputs)
     zmap = surface_from_args(args)
@@ -175,8 +190,17 @@ def run(args) -> int:
         toolpath = plan(zmap, nozzle, plan_params, extrusion=extrusion, progress=not args.quiet)
     except ParameterError as exc:  # a value only the surface shows to be out of range
         raise _naming_flag(exc) from None
-    text = gcode_text(toolpath, machine)
+    machine = machine_for_printer(machine, printer, retract_given=args.retract is not None,
+                                  offset_given=args.offset is not None, toolpath=toolpath)
+    try:
+        rendered = render_gcode(toolpath, machine, printer)
+    except ParameterError as exc:  # a feed written as F0, a part off the bed
+        raise _naming_flag(exc) from None
+    text = rendered.text
     report = toolpath.report(machine)
+    report.update(travel_report(toolpath.travels), printer=printer.name if printer else "none")
+    if rendered.est_print_time_s is not None:
+        report["est_print_time_s"] = rendered.est_print_time_s
     require_finite_report(report, "--feed, --travel-feed, --retract, --clearance")
     figure = None
     if args.plot:

@@ -1,26 +1,67 @@
-"""The one G-code writer: pure serialisation of a Toolpath's typed moves (G0 travel, G1 extrude).
+"""The one G-code writer: pure serialisation of a toolpath's typed runs (G0 travel, G1 extrude).
 
-Output: a machine header (the user's ``MachineParams.header`` text, then the generic lines
-G21, G90, M82 or M83, G92 E0), the moves, and a footer (lift to the safe height, the user's
-footer text). Only G0 and G1; XYZ with 3 decimals, E with 5, F as integers; never NaN or inf.
-XY are placed with ``offset_mm`` (G-code XY of grid node (0, 0)); Z gets ``z_offset_mm`` and is
-rounded *up* to the 0.001 mm grid, so rounding never lowers the nozzle. Absolute E is rounded
-per line; relative E is the difference of the rounded absolute values, so the two modes agree.
+Bare (``printer=None``, ``--printer none``): the machine header (the user's ``MachineParams.header``
+text, then the generic lines G21, G90, M82 or M83, G92 E0), the moves, and a footer (lift to the
+safe height, the user's footer text); nothing else, for splicing and experiments.
+
+With a :class:`~nozzlepath.gcode.printer.PrinterProfile`: a file a printer starts from cold, and
+that viewers and hosts read. In order: the estimated printing time (PrusaSlicer's comment), the
+object's label (``EXCLUDE_OBJECT_DEFINE`` on Klipper, ``M486 T1`` elsewhere), the profile's start
+code (home, heat and wait, prime), the acceleration, the generic lines, ``M73`` progress (where
+the flavour has it) at the start of every run whose percent or minutes changed, the part fan, the
+runs with PrusaSlicer's annotations (``;LAYER_CHANGE``, ``;Z:``, ``;HEIGHT:`` once per planar
+layer and once per non-planar shell; ``;TYPE:``, ``;WIDTH:``, ``;HEIGHT:`` where they change;
+:data:`FEATURE_TYPES`), retractions (``G1 E`` or the firmware's ``G10``/``G11``), the final lift
+and the end code (retract, lift, park, heaters and motors off). Every move's feed is lowered
+where an axis would exceed its maximum speed (:func:`~nozzlepath.gcode.motion.axis_limited_feed_mm_min`;
+Z above all: lifts run at the Z limit); E per mm is never changed. The time is the motion
+model's (:mod:`nozzlepath.gcode.motion`) for the file as written.
+
+Only G0 and G1 move; XYZ with 3 decimals, E with 5, F as integers; never NaN or inf. XY are
+placed with ``offset_mm`` (G-code XY of grid node (0, 0)), its shift taken to the nearest 0.001 mm so
+that the planner's points, already on that lattice, are written exactly; Z gets ``z_offset_mm`` and is rounded
+*up* to the 0.001 mm grid, so rounding never lowers the nozzle. Absolute E is rounded per line;
+relative E is the difference of the rounded absolute values, so the two modes agree.
+
+The input is any object with ``passes`` (runs with ``points`` (n, 3) mm and absolute ``e`` (n,),
+and optionally the typed fields of :class:`~nozzlepath.paths.toolpath.Pass`: ``feature``,
+``layer``, ``shell``, ``width_mm``, ``height_mm``), ``travels`` (one more than the runs) and
+``origin_mm``: a planned :class:`~nozzlepath.paths.toolpath.Toolpath` or a whole part's runs.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import GCodeError
+from ..errors import GCodeError, ParameterError
 from ..fileio import write_text_atomic
-from ..paths.toolpath import MachineParams, Toolpath
+from ..paths.rounding import on_lattice
+from ..paths.toolpath import MachineParams
 from ..tolerances import ZROUND_SLACK
+from .motion import axis_limited_feed_mm_min, estimate_gcode, format_dhms
+from .printer import PrinterProfile
 
 XYZ_DECIMALS = 3
 E_DECIMALS = 5
+#: Annotation decimals of ;WIDTH: and ;HEIGHT: (a new value is written where the text changes).
+ANNOTATION_DECIMALS = 3
+#: ;TYPE: names (PrusaSlicer's, which its viewer, OctoPrint plugins and Klipper's tools know) per feature.
+FEATURE_TYPES = {
+    "perimeter": "Perimeter",
+    "external_perimeter": "External perimeter",
+    "solid_infill": "Solid infill",
+    "infill": "Internal infill",
+    "skin_perimeter": "External perimeter",
+    "skin": "Solid infill",
+    "top_skin": "Top solid infill",
+}
+#: A plan's pass kinds as features: the planned surface is the top shell of the part.
+KIND_FEATURES = {"perimeter": "skin_perimeter", "raster": "top_skin"}
+#: Name of the one object a file holds (exclude-object labels).
+OBJECT_NAME = "part"
 
 
 def _num(value: float, decimals: int) -> str:
@@ -39,21 +80,38 @@ def _z_up(z: np.ndarray) -> np.ndarray:
 
 
 class _Writer:
-    """Accumulates G-code lines; tracks E and the modal feed."""
+    """Accumulates G-code lines; tracks E, the modal feed and (with motion limits) the position."""
 
-    def __init__(self, toolpath: Toolpath, machine: MachineParams):
+    def __init__(self, toolpath, machine: MachineParams, printer: PrinterProfile | None = None):
         self.m = machine
-        self.dx = machine.offset_mm[0] - toolpath.origin_mm[0]
-        self.dy = machine.offset_mm[1] - toolpath.origin_mm[1]
-        self.lines: list[str] = []
+        self.printer = printer
+        # On the 0.001 mm lattice, so points the planner put on it are written as planned (paths.rounding).
+        self.dx, self.dy = (float(on_lattice(machine.offset_mm[k] - toolpath.origin_mm[k])) for k in (0, 1))
+        self.lines: list = []
         self.feed = None
         self.e_written = 0.0  # rounded absolute E last sent
+        self.pos = None  # written XYZ (floats of the text) of the last move, for the feed limits
 
     def _f(self, feed: float) -> str:
         if feed == self.feed:
             return ""
         self.feed = feed
+        if self.printer is not None and round(feed) < 1:
+            raise ParameterError(f"feed_mm_min = {feed:g} would be written as F0, which a firmware refuses "
+                                 "(feeds are mm/min)")
         return f" F{round(feed)}"
+
+    def _limited(self, p, feed: float, de: float = 0.0) -> float:
+        """``feed`` lowered so no axis of the move from the last position to ``p`` exceeds its limit."""
+        if self.printer is None:
+            return feed
+        q = [float(_num(p[0] + self.dx, XYZ_DECIMALS)), float(_num(p[1] + self.dy, XYZ_DECIMALS)),
+             float(_num(p[2], XYZ_DECIMALS))]
+        prev, self.pos = self.pos, q
+        if prev is None:
+            return feed
+        d = np.subtract(q, prev)
+        return float(axis_limited_feed_mm_min(d[None], [de], [feed], self.printer.limits)[0])
 
     def xyz(self, p) -> str:
         return (f"X{_num(p[0] + self.dx, XYZ_DECIMALS)} Y{_num(p[1] + self.dy, XYZ_DECIMALS)} "
@@ -67,14 +125,29 @@ class _Writer:
 
     def travel(self, pts: np.ndarray) -> None:
         for p in pts:
-            self.lines.append(f"G0 {self.xyz(p)}{self._f(self.m.travel_feed_mm_min)}")
+            feed = self._limited(p, self.m.travel_feed_mm_min)
+            self.lines.append(f"G0 {self.xyz(p)}{self._f(feed)}")
 
-    def extrude(self, pts: np.ndarray, e: np.ndarray) -> None:
-        for p, ev in zip(pts, e, strict=True):
-            self.lines.append(f"G1 {self.xyz(p)} {self.e_word(ev)}{self._f(self.m.feed_mm_min)}")
+    def extrude(self, pts: np.ndarray, e: np.ndarray, on_segment=None) -> None:
+        for k, (p, ev) in enumerate(zip(pts, e, strict=True)):
+            if on_segment is not None:
+                on_segment(k)
+            before = self.e_written
+            e_text = self.e_word(ev)
+            feed = self._limited(p, self.m.feed_mm_min, self.e_written - before)
+            self.lines.append(f"G1 {self.xyz(p)} {e_text}{self._f(feed)}")
 
     def filament(self, e_abs: float, comment: str) -> None:
-        self.lines.append(f"G1 {self.e_word(e_abs)}{self._f(self.m.retract_feed_mm_min)} ; {comment}")
+        if self.printer is not None and self.printer.firmware_retraction:
+            self.lines.append("G10 ; retract" if comment == "retract" else "G11 ; restore")
+            return
+        before = self.e_written
+        e_text = self.e_word(e_abs)
+        feed = self.m.retract_feed_mm_min
+        if self.printer is not None:
+            feed = float(axis_limited_feed_mm_min(np.zeros((1, 3)), [self.e_written - before], [feed],
+                                                  self.printer.limits)[0])
+        self.lines.append(f"G1 {e_text}{self._f(feed)} ; {comment}")
 
 
 def _placed(points: np.ndarray, z_offset: float) -> np.ndarray:
@@ -83,43 +156,263 @@ def _placed(points: np.ndarray, z_offset: float) -> np.ndarray:
     return p
 
 
-def gcode_text(toolpath: Toolpath, machine: MachineParams | None = None) -> str:
-    """The G-code of ``toolpath`` as text (LF line ends, trailing newline); GCodeError on non-finite values."""
-    m = machine or MachineParams()
-    for arr in [p.points for p in toolpath.passes] + [p.e for p in toolpath.passes] + list(toolpath.travels):
+@dataclass(frozen=True)
+class Rendered:
+    """A written G-code file: its text, the motion model's print time (None when bare) and the part's box.
+
+    ``part_box_mm``: ((x0, y0, z0), (x1, y1, z1)) of every move of the toolpath, G-code mm.
+    """
+
+    text: str
+    est_print_time_s: float | None
+    part_box_mm: tuple
+
+
+class _Progress:
+    """Where an ``M73`` line goes (filled in once the file's time is known)."""
+
+
+def part_box_mm(toolpath, machine: MachineParams) -> tuple:
+    """((x0, y0, z0), (x1, y1, z1)) of every point of ``toolpath`` (runs and travels) in G-code mm."""
+    pts = np.concatenate([np.asarray(p.points, float) for p in toolpath.passes]
+                         + [np.asarray(t, float) for t in toolpath.travels])
+    with np.errstate(over="ignore", invalid="ignore"):
+        pts = _placed(pts, machine.z_offset_mm)
+        pts[:, 0] += machine.offset_mm[0] - toolpath.origin_mm[0]
+        pts[:, 1] += machine.offset_mm[1] - toolpath.origin_mm[1]
+    return tuple(float(v) for v in pts.min(axis=0)), tuple(float(v) for v in pts.max(axis=0))
+
+
+def centred_offset_mm(toolpath, printer: PrinterProfile) -> tuple[float, float]:
+    """``MachineParams.offset_mm`` that puts the centre of the toolpath's XY box on the bed's centre (mm)."""
+    (x0, y0, _), (x1, y1, _) = part_box_mm(toolpath, MachineParams(offset_mm=toolpath.origin_mm))
+    bx1, by1 = printer.bed_max_mm
+    cx, cy = 0.5 * (printer.bed_origin_mm[0] + bx1), 0.5 * (printer.bed_origin_mm[1] + by1)
+    return (round(cx - 0.5 * (x0 + x1 - 2 * toolpath.origin_mm[0]), 3),
+            round(cy - 0.5 * (y0 + y1 - 2 * toolpath.origin_mm[1]), 3))
+
+
+def _check_finite(toolpath) -> None:
+    arrays = [p.points for p in toolpath.passes] + [p.e for p in toolpath.passes] + list(toolpath.travels)
+    for arr in arrays:
         if not np.isfinite(arr).all():
             raise GCodeError("toolpath holds NaN or inf coordinates or E values; refusing to write G-code")
+
+
+def _n_points(toolpath) -> int:
+    return sum(np.asarray(p.points).shape[0] for p in toolpath.passes)
+
+
+def _bare(toolpath, m: MachineParams) -> str:
     from .. import __version__
 
     w = _Writer(toolpath, m)
     out = w.lines
-    out.append(f"; nozzlepath {__version__}: non-planar XY-parallel toolpath, {toolpath.n_passes} passes, "
-               f"{toolpath.n_points} NL-points")
+    out.append(f"; nozzlepath {__version__}: non-planar XY-parallel toolpath, {len(toolpath.passes)} passes, "
+               f"{_n_points(toolpath)} NL-points")
     if m.header:
         out.extend(m.header.splitlines())
-    out += ["G21 ; millimetres", "G90 ; absolute XYZ", "M83 ; relative E" if m.relative_e else "M82 ; absolute E",
-            "G92 E0 ; reset extruder"]
+    out += _generic(m)
     first = _placed(toolpath.travels[0], m.z_offset_mm)
     out.append(f"G0 Z{_num(first[0, 2], XYZ_DECIMALS)}{w._f(m.travel_feed_mm_min)} ; safe height")
     w.travel(first)
-    e = 0.0
-    for k, p in enumerate(toolpath.passes):
-        if k > 0:
-            w.travel(_placed(toolpath.travels[k], m.z_offset_mm)[1:])
-        if m.retract_mm > 0 and k > 0:
-            w.filament(e, "restore")
-        pts = _placed(p.points, m.z_offset_mm)
-        w.extrude(pts[1:], p.e[1:])
-        e = float(p.e[-1])
-        if m.retract_mm > 0 and k < toolpath.n_passes - 1:
-            w.filament(e - m.retract_mm, "retract")
-    w.travel(_placed(toolpath.travels[-1], m.z_offset_mm)[1:])
+    _runs(w, toolpath)
     out.append("; end of toolpath")
     if m.footer:
         out.extend(m.footer.splitlines())
     return "\n".join(out) + "\n"
 
 
-def write_gcode(path, toolpath: Toolpath, machine: MachineParams | None = None) -> None:
+def _generic(m: MachineParams) -> list[str]:
+    return ["G21 ; millimetres", "G90 ; absolute XYZ", "M83 ; relative E" if m.relative_e else "M82 ; absolute E",
+            "G92 E0 ; reset extruder"]
+
+
+def _runs(w: _Writer, toolpath, annotate=None) -> None:
+    """Travels, runs and retractions; ``annotate(k, run, seg)`` adds lines before run k's segment ``seg``."""
+    m = w.m
+    n = len(toolpath.passes)
+    e = 0.0
+    for k, p in enumerate(toolpath.passes):
+        if annotate is not None:
+            annotate(k, p, None)
+        if k > 0:
+            w.travel(_placed(toolpath.travels[k], m.z_offset_mm)[1:])
+        if m.retract_mm > 0 and k > 0:
+            w.filament(e, "restore")
+        pts = _placed(p.points, m.z_offset_mm)
+        hook = None if annotate is None else (lambda seg, k=k, p=p: annotate(k, p, seg))
+        w.extrude(pts[1:], np.asarray(p.e)[1:], hook)
+        e = float(p.e[-1])
+        if m.retract_mm > 0 and k < n - 1:
+            w.filament(e - m.retract_mm, "retract")
+    w.travel(_placed(toolpath.travels[-1], m.z_offset_mm)[1:])
+
+
+def _feature(run) -> str:
+    f = getattr(run, "feature", "") or KIND_FEATURES.get(getattr(run, "kind", "raster"), "top_skin")
+    if f not in FEATURE_TYPES:
+        raise GCodeError(f"a run's feature must be one of {', '.join(FEATURE_TYPES)}, got {f!r}")
+    return f
+
+
+def _segment_values(run, name: str) -> np.ndarray:
+    """(n - 1,) width or height of each segment of ``run`` (NaN where not given)."""
+    n = np.asarray(run.points).shape[0] - 1
+    value = np.asarray(getattr(run, name, math.nan), dtype=np.float64)
+    if value.ndim == 0 or value.shape == (n,):
+        return np.broadcast_to(value, (n,))
+    raise GCodeError(f"a run's {name} must be one value or one per segment ({n}), got shape {value.shape}")
+
+
+class _Annotator:
+    """Layer changes, feature types, widths and heights, progress slots and the fan, before the moves."""
+
+    def __init__(self, w: _Writer, toolpath, printer: PrinterProfile):
+        self.w, self.printer = w, printer
+        self.layer = self.type = self.width = self.height = None
+        self.fan_on = False
+        self.tops = {}  # (layer, shell) -> top Z of that layer or shell, G-code mm
+        for p in toolpath.passes:
+            key = (getattr(p, "layer", -1), getattr(p, "shell", 1))
+            z = float(_placed(p.points, w.m.z_offset_mm)[:, 2].max())
+            self.tops[key] = max(self.tops.get(key, -math.inf), z)
+        self.n_layers = len(self.tops)
+
+    def _text(self, value: float) -> str | None:
+        return None if not math.isfinite(value) else _num(value, ANNOTATION_DECIMALS)
+
+    def __call__(self, k: int, run, seg) -> None:
+        out = self.w.lines
+        if seg is None:  # before the run's travel
+            key = (getattr(run, "layer", -1), getattr(run, "shell", 1))
+            if self.printer.supports_m73:
+                out.append(_Progress())
+            if key != self.layer:
+                self.layer = key
+                heights = _segment_values(run, "height_mm")
+                h = self._text(float(np.median(heights)))
+                out += [";LAYER_CHANGE", f";Z:{_num(self.tops[key], XYZ_DECIMALS)}"] + ([f";HEIGHT:{h}"] if h else [])
+                self.height = h
+                if not self.fan_on and key[0] != 0 and self.printer.fan_percent > 0:
+                    out.append(f"M106 S{round(2.55 * self.printer.fan_percent)} ; part fan")
+                    self.fan_on = True
+            return
+        if seg == 0:
+            t = FEATURE_TYPES[_feature(run)]
+            if t != self.type:
+                out.append(f";TYPE:{t}")
+                self.type = t
+            width = self._text(float(_segment_values(run, "width_mm")[0]))
+            if width and width != self.width:
+                out.append(f";WIDTH:{width}")
+                self.width = width
+        h = self._text(float(_segment_values(run, "height_mm")[seg]))
+        if h and h != self.height:
+            out.append(f";HEIGHT:{h}")
+            self.height = h
+
+
+def _object_lines(printer: PrinterProfile, box) -> tuple[list, list, list]:
+    """(definition, start, end) lines of the part's exclude-object label in the printer's flavour."""
+    (x0, y0, _), (x1, y1, _) = box
+    name = OBJECT_NAME
+    if printer.flavour == "klipper":
+        c = lambda v: _num(v, XYZ_DECIMALS)  # noqa: E731
+        poly = ",".join(f"[{c(x)},{c(y)}]" for x, y in ((x0, y0), (x1, y0), (x1, y1), (x0, y1)))
+        return ([f"EXCLUDE_OBJECT_DEFINE NAME={name} CENTER={c(0.5 * (x0 + x1))},{c(0.5 * (y0 + y1))} "
+                 f"POLYGON=[{poly}]"],
+                [f"; printing object {name}", f"EXCLUDE_OBJECT_START NAME={name}"],
+                [f"EXCLUDE_OBJECT_END NAME={name}", f"; stop printing object {name}"])
+    return (["M486 T1 ; one object"], [f"; printing object {name}", "M486 S0"],
+            ["M486 S-1", f"; stop printing object {name}"])
+
+
+def _with_printer(toolpath, m: MachineParams, printer: PrinterProfile) -> Rendered:
+    from .. import __version__
+
+    box = part_box_mm(toolpath, m)
+    for v in box[0] + box[1]:
+        _num(v, XYZ_DECIMALS)  # a placement out of floating point's range is refused before the bed check
+    printer.check_fits(box)
+    w = _Writer(toolpath, m, printer)
+    out = w.lines
+    out.append(f"; nozzlepath {__version__}: non-planar XY-parallel toolpath, {len(toolpath.passes)} passes, "
+               f"{_n_points(toolpath)} NL-points")
+    out.append(f"; printer {printer.name} ({printer.flavour})")
+    estimate_slot = len(out)
+    out.append(None)
+    define, start, end = _object_lines(printer, box)
+    out += define
+    if m.header:
+        out.extend(m.header.splitlines())
+    out += printer.render("start", box).strip("\n").splitlines()
+    out.append(printer.accel_gcode())
+    out += _generic(m)
+    out += start
+    first = _placed(toolpath.travels[0], m.z_offset_mm)
+    z_only = axis_limited_feed_mm_min([(0.0, 0.0, 1.0)], [0.0], [m.travel_feed_mm_min], printer.limits)[0]
+    out.append(f"G0 Z{_num(first[0, 2], XYZ_DECIMALS)}{w._f(float(z_only))} ; safe height")
+    annotator = _Annotator(w, toolpath, printer)
+    w.travel(first)
+    _runs(w, toolpath, annotator)
+    out.append("; end of toolpath")
+    out += end
+    if m.footer:
+        out.extend(m.footer.splitlines())
+    out += printer.render("end", box).strip("\n").splitlines()
+    if printer.supports_m73:
+        out.append(_Progress())
+
+    real = [line for line in out if isinstance(line, str)]
+    est = estimate_gcode("\n".join(real) + "\n", printer.limits)
+    total = est.total_s
+    slots, next_line = [], 1
+    for line in out:
+        if isinstance(line, str):
+            next_line += 1
+        elif isinstance(line, _Progress):
+            slots.append(next_line)
+    elapsed = iter(est.elapsed_before_line_s(slots).tolist())
+    text, last = [], None
+    for k, line in enumerate(out):
+        if k == estimate_slot:
+            text.append(f"; estimated printing time (normal mode) = {format_dhms(total)}")
+        elif isinstance(line, _Progress):
+            t = next(elapsed)
+            pct = 100 if total <= 0 else min(100, int(100.0 * t / total))
+            progress = f"M73 P{pct} R{max(0, round((total - t) / 60.0))}"
+            if progress != last:
+                text.append(progress)
+                last = progress
+        else:
+            text.append(line)
+    return Rendered("\n".join(text) + "\n", total, box)
+
+
+def render_gcode(toolpath, machine: MachineParams | None = None, printer: PrinterProfile | None = None) -> Rendered:
+    """The G-code of ``toolpath`` (bare when ``printer`` is None) with its estimated time and bounding box.
+
+    Raises
+    ------
+    GCodeError
+        Non-finite coordinates or E values, an unknown feature type.
+    ParameterError
+        The part does not fit the printer's bed (the message gives the sizes).
+    """
+    m = machine or MachineParams()
+    _check_finite(toolpath)
+    if printer is None:
+        text = _bare(toolpath, m)
+        return Rendered(text, None, part_box_mm(toolpath, m))
+    return _with_printer(toolpath, m, printer)
+
+
+def gcode_text(toolpath, machine: MachineParams | None = None, printer: PrinterProfile | None = None) -> str:
+    """The G-code of ``toolpath`` as text (LF line ends, trailing newline); see :func:`render_gcode`."""
+    return render_gcode(toolpath, machine, printer).text
+
+
+def write_gcode(path, toolpath, machine: MachineParams | None = None, printer: PrinterProfile | None = None) -> None:
     """Write :func:`gcode_text` atomically to ``path``."""
-    write_text_atomic(path, gcode_text(toolpath, machine))
+    write_text_atomic(path, gcode_text(toolpath, machine, printer))

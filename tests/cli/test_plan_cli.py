@@ -81,7 +81,7 @@ def test_header_footer_and_offset_files(tmp_path, small):
     out = tmp_path / "o.gcode"
     assert main(["plan", small, "--spacing", "0.4", "-o", str(out), "--header", str(head), "--footer", str(foot),
                  "--offset", "110,90", "--z-offset", "0.3", "--feed", "1500", "--travel-feed", "7200",
-                 "--quiet"]) == 0
+                 "--quiet", "--printer", "none"]) == 0
     lines = out.read_text().splitlines()
     assert lines[1] == "M104 S215 ; start" and lines[2] == "G28" and lines[-1] == "M84"
     assert any(" F1500" in ln for ln in lines) and any(" F7200" in ln for ln in lines)
@@ -126,7 +126,8 @@ def test_bad_options_exit_2_with_a_message_and_no_file(tmp_path, small, capsys, 
 
 
 @pytest.mark.parametrize("extra, words", [
-    (["--feed", "1e-320"], ["est_print_time_s", "--feed"]),  # the report would hold inf
+    (["--feed", "1e-320", "--printer", "none"], ["est_print_time_s", "--feed"]),  # the report would hold inf
+    (["--feed", "1e-320"], ["F0", "--feed"]),  # a printer refuses a feed written as F0
     (["--clearance", "1e308"], ["non-finite"]),  # the travel height would be written as inf
     (["--z-offset", "1e308"], ["non-finite"]),
 ])

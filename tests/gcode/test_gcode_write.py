@@ -200,7 +200,7 @@ def test_shared_peaks_g_code_against_brute_force_on_a_subsample(tmp_path, shared
     path = tmp_path / "peaks.npy"
     np.save(path, z)
     out = tmp_path / "peaks.gcode"
-    assert main(["plan", str(path), "-o", str(out), "--allow-unprintable", "--quiet"]) == 0
+    assert main(["plan", str(path), "-o", str(out), "--allow-unprintable", "--quiet", "--printer", "none"]) == 0
     moves = [m for m in read_moves(out.read_text()) if np.isfinite(m["start"]).all()]
     rng = np.random.default_rng(7)
     reach = int(math.ceil(nozzle.reach_radius_mm / h)) + 1

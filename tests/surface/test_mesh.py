@@ -215,8 +215,8 @@ GALLERY = "/usr/share/PrusaSlicer/shapes"
 
 
 @pytest.mark.skipif(not os.path.isdir(GALLERY), reason=f"PrusaSlicer's shape gallery ({GALLERY}) is not installed")
-@pytest.mark.parametrize("name", ["sphere.stl", "cone.stl", "pyramid.stl", "torus.stl"])
+@pytest.mark.parametrize("name", ["bunny.stl", "sphere.stl", "cone.stl", "pyramid.stl", "torus.stl"])
 def test_prusaslicer_gallery_against_rays(name):
     tri = read_mesh(os.path.join(GALLERY, name))
     h = 0.37  # off every round number, so nodes fall generically on the scans' edges
-    assert_same(envelope(tri, h), ray_envelope(tri, *nodes(tri, h)), tol=1e-6)
+    assert_same(envelope(tri, h), ray_envelope(tri, *nodes(tri, h)))

@@ -1,0 +1,1 @@
+python experiments/mesh_gallery.py 

@@ -38,7 +38,6 @@ import numpy as np
 
 from ..errors import GCodeError, ParameterError
 from ..fileio import write_text_atomic
-from ..paths.rounding import on_lattice
 from ..paths.toolpath import MachineParams
 from ..tolerances import ZROUND_SLACK
 from .motion import axis_limited_feed_mm_min, estimate_gcode, format_dhms
@@ -85,8 +84,8 @@ class _Writer:
     def __init__(self, toolpath, machine: MachineParams, printer: PrinterProfile | None = None):
         self.m = machine
         self.printer = printer
-        # On the 0.001 mm lattice, so points the planner put on it are written as planned (paths.rounding).
-        self.dx, self.dy = (float(on_lattice(machine.offset_mm[k] - toolpath.origin_mm[k])) for k in (0, 1))
+        self.dx = machine.offset_mm[0] - toolpath.origin_mm[0]
+        self.dy = machine.offset_mm[1] - toolpath.origin_mm[1]
         self.lines: list = []
         self.feed = None
         self.e_written = 0.0  # rounded absolute E last sent
@@ -346,7 +345,7 @@ def _with_printer(toolpath, m: MachineParams, printer: PrinterProfile) -> Render
     out += define
     if m.header:
         out.extend(m.header.splitlines())
-    out += printer.render("start", box).strip("\n").splitlines()
+    out += [";TYPE:Custom"] + printer.render("start", box).strip("\n").splitlines()
     out.append(printer.accel_gcode())
     out += _generic(m)
     out += start
@@ -360,7 +359,7 @@ def _with_printer(toolpath, m: MachineParams, printer: PrinterProfile) -> Render
     out += end
     if m.footer:
         out.extend(m.footer.splitlines())
-    out += printer.render("end", box).strip("\n").splitlines()
+    out += [";TYPE:Custom"] + printer.render("end", box).strip("\n").splitlines()
     if printer.supports_m73:
         out.append(_Progress())
 

@@ -9,7 +9,7 @@ import sys
 from .common import run_guarded
 
 # Each verb module defines ``add_parser(subparsers)`` returning its parser and ``run(args) -> int``.
-VERBS = ("zmap", "ito", "check", "plan", "simulate")
+VERBS = ("zmap", "ito", "check", "plan", "slice", "simulate")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -32,8 +32,9 @@ from ..surface.zmap import ZMap
 from .bead import extrusion_spacing_mm
 from .runs import Run
 
-#: Field value given to nodes without material when contouring (far below any level of interest, mm).
-_OUTSIDE = -1.0e3
+#: Field value given to nodes without material when contouring (mm): so far below zero that the contour
+#: meets the part's edge within 1e-9 cells of its last node.
+_OUTSIDE = -1.0e12
 #: Infill line ends reach this share of the bead width into the innermost perimeter (PrusaSlicer's infill overlap).
 INFILL_OVERLAP = 0.25
 #: Polygons thinner than this share of the bead width vanish when inset and are not printed.
@@ -255,7 +256,7 @@ def chain(segments: list[np.ndarray], start_xy, area, link_mm: float) -> list[np
         linked = (cur is not None and float(np.hypot(*(seg[0] - pos))) <= link_mm
                   and grown.contains(LineString([pos, seg[0]])))
         if linked:
-            cur.append(seg[1])
+            cur += [seg[0], seg[1]]
         else:
             if cur is not None:
                 out.append(np.array(cur))
@@ -343,8 +344,10 @@ def layer_runs(k: int, z_mm: float, height_mm: float, area_k, above, plan: Layer
 
 
 def _planar(xy: np.ndarray, z_mm: float, height_mm: float, width_mm: float, feature: str, k: int) -> Run:
+    """A planar run at the extrusion spacing: its filament is the bead model's area w h - (1 - pi/4) h^2."""
     pts = np.column_stack((xy, np.full(len(xy), z_mm)))
-    return Run(pts, np.full(len(xy) - 1, height_mm), width_mm, feature, layer=k, shell=0)
+    spacing = float(extrusion_spacing_mm(width_mm, min(height_mm, width_mm)))
+    return Run(pts, np.full(len(xy) - 1, height_mm), width_mm, spacing, feature, layer=k, shell=0)
 
 
 def planar_travel(a_mm, b_mm, top_mm: float, hop_mm: float) -> np.ndarray:

@@ -1,9 +1,12 @@
 """Typed extruding runs of a whole part: feature, planar layer or shell, bead width and per-segment height.
 
-A :class:`Run` is one continuous extruding polyline. Its filament per segment comes from the bead
-model (:func:`nozzlepath.paths.bead.bead_area_mm2` at the run's width and each segment's height):
-``dE = area(w, h) * dl / (pi * d_f^2 / 4)``, dl the segment's 3-D length. The simulator inverts the
-same area, so a simulated bead comes out at the height it was planned with.
+A :class:`Run` is one continuous extruding polyline. Its filament fills the strip it covers: each
+segment's height h times the run's pick spacing s (the distance to its neighbours) times the
+segment's XY length, ``dE = h * s * dl_xy / (pi * d_f^2 / 4)``. At PrusaSlicer's extrusion spacing
+s = w - (1 - pi/4) h this is the bead model's area at height h
+(:func:`nozzlepath.paths.bead.bead_area_mm2`, ``w h - (1 - pi/4) h^2 = s h``), and it stays exact
+where the height varies along the path (a shell over the body's staircase) and where the path
+climbs (the plastic fills the column under its XY length, not along the slope).
 """
 
 from __future__ import annotations
@@ -14,7 +17,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ParameterError
-from .bead import bead_area_mm2
 
 #: Feature types of a sliced part, in the order a layer or shell prints them.
 FEATURES = ("perimeter", "external_perimeter", "solid_infill", "infill", "skin_perimeter", "skin", "top_skin")
@@ -36,7 +38,8 @@ class Run:
 
     ``points`` : (n >= 2, 3) float64, mm: tip positions in the design grid's XY.
     ``height_mm`` : (n - 1,) float64, mm: bead height of each segment (its top is the tip).
-    ``width_mm`` : bead width, mm. ``feature`` : one of :data:`FEATURES`.
+    ``width_mm`` : bead width, mm. ``spacing_mm`` : pick spacing of the run's neighbours, mm: the
+    strip its filament fills. ``feature`` : one of :data:`FEATURES`.
     ``layer`` : planar layer index (0 = first layer), -1 on a shell.
     ``shell`` : shell index (1 = lowest, N = top), 0 on a planar layer.
     """
@@ -44,6 +47,7 @@ class Run:
     points: np.ndarray
     height_mm: np.ndarray
     width_mm: float
+    spacing_mm: float
     feature: str
     layer: int = -1
     shell: int = 0
@@ -68,9 +72,9 @@ class Run:
         return float(self.segment_mm.sum())
 
     def filament_mm(self, filament_diameter_mm: float) -> np.ndarray:
-        """(n - 1,) filament fed on each segment (mm): bead area times length over the filament's cross-section."""
-        area = bead_area_mm2(self.width_mm, self.height_mm)
-        return area * self.segment_mm / (math.pi / 4.0 * filament_diameter_mm**2)
+        """(n - 1,) filament fed on each segment (mm): height x spacing x XY length over the filament's section."""
+        xy = np.hypot(*np.diff(self.points[:, :2], axis=0).T)
+        return self.height_mm * self.spacing_mm * xy / (math.pi / 4.0 * filament_diameter_mm**2)
 
 
 def polyline_mm(points) -> float:

@@ -35,6 +35,10 @@ from .runs import Run
 BISECT_STEPS = 12
 #: Pieces shorter than this (mm) are not cut off a line: their extrusion would be below the G-code's E resolution.
 MIN_PIECE_MM = 0.02
+#: Along a piece of a shell's line its bead height varies by at most this (mm): the piece is cut where it would not.
+MAX_HEIGHT_STEP_MM = 0.05
+#: Most parts one piece is cut into for that.
+MAX_PARTS = 64
 
 
 def shell_zmap(zmap: ZMap, stair: Staircase, shell: int) -> ZMap:
@@ -121,6 +125,18 @@ def split_line(points_mm: np.ndarray, rule: BeadRule, sample_mm: float) -> list[
     keep = ~(cut & short)
     bs, bt = bs[keep], bt[keep]
     pts = a[bs] + bt[:, None] * (b - a)[bs]
+    # Where the bead height varies along a piece (the staircase under the lowest shell on a slope), the piece
+    # is cut into equal parts over which it varies by at most MAX_HEIGHT_STEP_MM.
+    q1, q3 = 0.75 * pts[:-1] + 0.25 * pts[1:], 0.25 * pts[:-1] + 0.75 * pts[1:]
+    h1, _ = rule.at(q1[:, 0], q1[:, 1])
+    h3, _ = rule.at(q3[:, 0], q3[:, 1])
+    with np.errstate(invalid="ignore"):
+        parts = np.nan_to_num(np.ceil(2.0 * np.abs(h3 - h1) / MAX_HEIGHT_STEP_MM), nan=1.0)
+    parts = np.clip(parts, 1, MAX_PARTS).astype(np.int64)
+    if parts.max() > 1:
+        k = np.repeat(np.arange(len(parts)), parts)
+        f = (np.arange(k.size) - np.repeat(np.cumsum(parts) - parts, parts)) / parts[k]
+        pts = np.vstack((pts[k] + f[:, None] * (pts[k + 1] - pts[k]), pts[-1:]))
     mids = 0.5 * (pts[:-1] + pts[1:])
     h, _ = rule.at(mids[:, 0], mids[:, 1])
     with np.errstate(invalid="ignore"):
@@ -191,12 +207,13 @@ def drape(nls: NLSurface, xy_mm: np.ndarray, tol_mm: float, step_mm: float) -> l
     return pieces
 
 
-def shell_runs(rasters, rings, nls: NLSurface, rule: BeadRule, fill_area, *, width_mm: float, tol_mm: float,
-               feature: str, start_xy) -> list[Run]:
+def shell_runs(rasters, rings, nls: NLSurface, rule: BeadRule, fill_area, *, width_mm: float, spacing_mm: float,
+               tol_mm: float, feature: str, start_xy) -> list[Run]:
     """Runs of one shell: its perimeters (``rings``: XY loops, draped on ``nls``), then the planner's ``rasters``.
 
     ``rasters`` are the planner's NL-polylines (its passes' points), clipped to ``fill_area``;
-    everything is cut by :func:`split_line` where the bead under it changes.
+    everything is cut by :func:`split_line` where the bead under it changes. ``spacing_mm`` is the
+    passes' pick spacing, the strip each run fills (:class:`~nozzlepath.paths.runs.Run`).
     """
     sample = 0.25 * rule.zmap.spacing_mm
     runs = []
@@ -208,10 +225,10 @@ def shell_runs(rasters, rings, nls: NLSurface, rule: BeadRule, fill_area, *, wid
         ring = np.vstack((ring, ring[:1]))
         for piece in drape(nls, ring, tol_mm, step_mm=1.0):
             for q, h in split_line(piece, rule, sample):
-                runs.append(Run(q, h, width_mm, "skin_perimeter", layer=-1, shell=rule.shell))
+                runs.append(Run(q, h, width_mm, spacing_mm, "skin_perimeter", layer=-1, shell=rule.shell))
                 pos = q[-1, :2]
     for pts in rasters:
         for piece in clip_polyline(pts, fill_area):
             for q, h in split_line(piece, rule, sample):
-                runs.append(Run(q, h, width_mm, feature, layer=-1, shell=rule.shell))
+                runs.append(Run(q, h, width_mm, spacing_mm, feature, layer=-1, shell=rule.shell))
     return runs

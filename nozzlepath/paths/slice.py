@@ -231,7 +231,7 @@ def slice_part(zmap: ZMap, nozzle: Nozzle | None = None, params: SliceParams | N
         rule = BeadRule(zmap, stair, tops, j)
         feature = "top_skin" if j == n else "skin"
         runs = shell_runs(shell_plans[j], rings, nls[j], rule, fill, width_mm=lp.width_mm, tol_mm=params.tol_mm,
-                          feature=feature, start_xy=pos)
+                          spacing_mm=cap, feature=feature, start_xy=pos)
         clamped += _count_clamped(runs, rule, stair)
         join.add_shell(runs, nls[j])
         if join.runs:

@@ -1,0 +1,175 @@
+"""`nozzlepath slice`: the whole part, a planar body under conformal non-planar shells, as one G-code file."""
+
+from __future__ import annotations
+
+import sys
+
+from ..errors import ParameterError
+from ..fileio import check_outputs, json_bytes, png_bytes, write_outputs
+from ..paths.body import INFILL_PATTERNS, LayerPlan, Staircase
+from ..paths.slice import TOP_PATTERNS, SliceParams
+from ..paths.toolpath import MachineParams
+from .common import (
+    EXIT_OK,
+    add_nozzle_args,
+    add_surface_args,
+    nozzle_from_args,
+    parse_xy,
+    require_finite_report,
+    surface_from_args,
+    surface_inputs,
+)
+from .paths import require_suffix
+
+_S, _L, _P = Staircase(), LayerPlan(), SliceParams()
+_M = MachineParams(feed_mm_min=1800.0, retract_mm=0.8)
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "slice",
+        help="slice the whole part: planar layers under conformal non-planar skin shells, one G-code file",
+        description="Slice the solid between the bed (z = 0) and the surface: planar layers with perimeters and "
+                    "infill under --skin-layers conformal shells planned on the nozzle's C-space, every move "
+                    "collision-free. Exit 0 done, 2 bad input, 3 unprintable top (unless --allow-unprintable). "
+                    "No file is written on failure.",
+    )
+    add_surface_args(p)
+    add_nozzle_args(p)
+    p.add_argument("-o", "--output", required=True, metavar="GCODE", help="G-code file to write (.gcode)")
+    b = p.add_argument_group("planar body (mm, percent)")
+    b.add_argument("--layer-height", type=float, default=_S.layer_mm, metavar="MM",
+                   help=f"planar layer height (default {_S.layer_mm})")
+    b.add_argument("--first-layer-height", type=float, default=_S.first_layer_mm, metavar="MM",
+                   help=f"first layer height (default {_S.first_layer_mm})")
+    b.add_argument("--width", type=float, default=_L.width_mm, metavar="MM",
+                   help=f"bead width of every feature (default {_L.width_mm})")
+    b.add_argument("--perimeters", type=int, default=_L.perimeters, metavar="N",
+                   help=f"perimeter loops per layer and per shell (default {_L.perimeters})")
+    b.add_argument("--infill-density", type=float, default=_L.infill_density_pct, metavar="PCT",
+                   help=f"sparse infill density, percent (default {_L.infill_density_pct:g})")
+    b.add_argument("--infill-pattern", choices=INFILL_PATTERNS, default=_L.infill_pattern,
+                   help="rectilinear: lines at 45/135 deg alternating by layer (default); grid: both every layer")
+    b.add_argument("--bottom-layers", type=int, default=_L.bottom_layers, metavar="N",
+                   help=f"solid layers at the bottom (default {_L.bottom_layers})")
+    b.add_argument("--support-layers", type=int, default=_L.support_layers, metavar="N",
+                   help=f"solid layers right under the skin, wherever it lies on them (default {_L.support_layers})")
+    s = p.add_argument_group("skin: conformal shells (mm, degrees)")
+    s.add_argument("--skin-layers", type=int, default=_S.skin_layers, metavar="N",
+                   help=f"number of shells (default {_S.skin_layers})")
+    s.add_argument("--skin-height", type=float, default=_S.skin_mm, metavar="MM",
+                   help=f"shell thickness (default {_S.skin_mm})")
+    s.add_argument("--min-bead-height", type=float, default=_S.min_bead_mm, metavar="MM",
+                   help=f"thinnest shell bead; thinner columns are left to the shell above (default {_S.min_bead_mm})")
+    s.add_argument("--max-bead-height", type=float, default=_S.max_bead_mm, metavar="MM",
+                   help=f"thickest shell bead; thicker columns get one more planar layer (default {_S.max_bead_mm})")
+    s.add_argument("--skin-angle", type=float, default=_P.skin_angle_deg, metavar="DEG",
+                   help="raster direction of the top shell; the shells below alternate by 90 (default 0)")
+    s.add_argument("--top-pattern", choices=TOP_PATTERNS, default=_P.top_pattern,
+                   help=f"pattern of the top shell (default {_P.top_pattern})")
+    s.add_argument("--lambda-max", type=float, default=_P.lambda_max_mm, metavar="MM",
+                   help=f"largest step between NL-points on a shell (default {_P.lambda_max_mm})")
+    s.add_argument("--tol", type=float, default=_P.tol_mm, metavar="MM",
+                   help=f"chord sagitta and line check of the shells, and reach unless --reach-tol "
+                        f"(default {_P.tol_mm})")
+    s.add_argument("--reach-tol", type=float, metavar="MM",
+                   help="largest tip-to-design gap the printability check accepts (default: --tol)")
+    s.add_argument("--allow-unprintable", action="store_true",
+                   help="print the shells on the NL-surface even where the nozzle cannot reach the top")
+    m = p.add_argument_group("machine")
+    m.add_argument("--z-hop", type=float, default=_P.z_hop_mm, metavar="MM",
+                   help=f"travel height above everything printed along a travel (default {_P.z_hop_mm})")
+    m.add_argument("--retract", type=float, default=_M.retract_mm, metavar="MM",
+                   help=f"filament retracted before each travel and restored after it (default {_M.retract_mm})")
+    m.add_argument("--feed", type=float, default=_M.feed_mm_min, metavar="MM_MIN",
+                   help=f"print feed rate (default {_M.feed_mm_min:g})")
+    m.add_argument("--travel-feed", type=float, default=_M.travel_feed_mm_min, metavar="MM_MIN",
+                   help=f"travel feed rate (default {_M.travel_feed_mm_min:g})")
+    m.add_argument("--relative-e", action="store_true", help="relative E (M83) instead of absolute (M82)")
+    m.add_argument("--offset", metavar="X,Y", help="G-code X,Y of grid node (0, 0) in mm (default 0,0)")
+    m.add_argument("--z-offset", type=float, default=_M.z_offset_mm, metavar="MM", help="added to every Z (default 0)")
+    o = p.add_argument_group("reports")
+    o.add_argument("--json", metavar="REPORT", help="write the slice report as JSON (keys in the README)")
+    o.add_argument("--plot", metavar="PNG", help="plot a cross-section of the part and the top shell's paths")
+    o.add_argument("--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+# Parameter field (as the messages name it) -> the flag that sets it.
+_FLAGS = {"first_layer_height_mm": "--first-layer-height", "layer_height_mm": "--layer-height",
+          "skin_layers": "--skin-layers", "skin_height_mm": "--skin-height", "min_bead_height_mm": "--min-bead-height",
+          "max_bead_height_mm": "--max-bead-height", "width_mm": "--width", "perimeters": "--perimeters",
+          "infill_density_pct": "--infill-density", "bottom_layers": "--bottom-layers",
+          "support_layers": "--support-layers", "lambda_max_mm": "--lambda-max", "tol_mm": "--tol",
+          "reach_tol_mm": "--reach-tol", "skin_angle_deg": "--skin-angle", "z_hop_mm": "--z-hop",
+          "feed_mm_min": "--feed", "travel_feed_mm_min": "--travel-feed", "retract_mm": "--retract",
+          "z_offset_mm": "--z-offset", "layer heights": "--layer-height/--first-layer-height"}
+
+
+def _naming_flag(exc: ParameterError) -> ParameterError:
+    """``exc`` with the flag the user typed in front, where its message starts with a parameter's name."""
+    text = str(exc)
+    flag = next((f for key, f in _FLAGS.items() if text.startswith(key)), None)
+    return exc if flag is None else ParameterError(f"{flag}: {text}")
+
+
+def params_from_args(args) -> tuple[SliceParams, MachineParams]:
+    """(SliceParams, MachineParams) from the flags; ParameterError naming the flag, before any work."""
+    try:
+        stair = Staircase(first_layer_mm=args.first_layer_height, layer_mm=args.layer_height,
+                          skin_layers=args.skin_layers, skin_mm=args.skin_height,
+                          min_bead_mm=args.min_bead_height, max_bead_mm=args.max_bead_height)
+        layers = LayerPlan(width_mm=args.width, perimeters=args.perimeters, infill_density_pct=args.infill_density,
+                           infill_pattern=args.infill_pattern, bottom_layers=args.bottom_layers,
+                           support_layers=args.support_layers)
+        params = SliceParams(stair=stair, layers=layers, lambda_max_mm=args.lambda_max, tol_mm=args.tol,
+                             reach_tol_mm=args.reach_tol, skin_angle_deg=args.skin_angle, top_pattern=args.top_pattern,
+                             allow_unprintable=args.allow_unprintable, z_hop_mm=args.z_hop)
+        machine = MachineParams(feed_mm_min=args.feed, travel_feed_mm_min=args.travel_feed, retract_mm=args.retract,
+                                relative_e=args.relative_e,
+                                offset_mm=parse_xy(args.offset, "--offset") if args.offset is not None else (0.0, 0.0),
+                                z_offset_mm=args.z_offset)
+    except ParameterError as exc:
+        raise _naming_flag(exc) from None
+    return params, machine
+
+
+def run(args) -> int:
+    from ..gcode.write import gcode_text
+    from ..paths.slice import report as slice_report
+    from ..paths.slice import slice_part
+
+    params, machine = params_from_args(args)
+    require_suffix(args.output, ".gcode", "-o/--output")
+    require_suffix(args.json, ".json", "--json")
+    require_suffix(args.plot, ".png", "--plot")
+    inputs = surface_inputs(args)
+    outputs = {"-o/--output": args.output, "--json": args.json, "--plot": args.plot}
+    check_outputs(inputs, outputs)
+    zmap = surface_from_args(args)
+    nozzle = nozzle_from_args(args)
+    try:
+        part = slice_part(zmap, nozzle, params, progress=not args.quiet)
+    except ParameterError as exc:  # a value only the surface shows to be out of range
+        raise _naming_flag(exc) from None
+    text = gcode_text(part, machine)
+    report = slice_report(part, nozzle, feed_mm_min=machine.feed_mm_min,
+                          travel_feed_mm_min=machine.travel_feed_mm_min, retract_mm=machine.retract_mm,
+                          retract_feed_mm_min=machine.retract_feed_mm_min)
+    require_finite_report(report, "--feed, --travel-feed, --retract, --z-hop")
+    figure = None
+    if args.plot:
+        from ..plot.slice import plot_slice
+
+        figure = png_bytes(plot_slice(part, zmap))
+    write_outputs(inputs, {"-o/--output": (args.output, text.encode("utf-8")),
+                           "--json": (args.json, json_bytes(report)) if args.json else None,
+                           "--plot": (args.plot, figure) if args.plot else None})
+    r = report
+    print(f"sliced {r['layers']} planar layers and {r['shells']} shells: {r['runs']} runs, "
+          f"{r['moves']['total']} moves; extrude {r['extruded_length_mm']:.0f} mm, filament {r['filament_mm']:.0f} mm; "
+          f"about {r['est_print_time_s'] / 60:.0f} min -> {args.output}")
+    if not r["printable"]:
+        print(f"warning: the nozzle cannot reach {100 * r['unreachable_fraction']:.2f} % of the top "
+              "(printed on the NL-surface anyway: collision-free, but off the design there)", file=sys.stderr)
+    return EXIT_OK

@@ -1,0 +1,60 @@
+"""The sliced part's picture: a cross-section through the beads (planar layers and curved shells) and the top shell."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..surface.zmap import ZMap
+
+#: Beads are sampled this far apart (mm) along their segments for the cross-section.
+_SAMPLE_MM = 0.05
+#: Colour per feature (planar layers in blues and greys, shells in warm colours).
+_COLOURS = {"external_perimeter": "tab:blue", "perimeter": "tab:cyan", "solid_infill": "tab:gray",
+            "infill": "silver", "skin_perimeter": "tab:purple", "skin": "tab:orange", "top_skin": "tab:red"}
+
+
+def _section(runs, y_mm: float):
+    """Per feature: (x, z_top, height) samples of the beads whose centre line passes within half a width of y."""
+    out: dict = {}
+    for r in runs:
+        a, b = r.points[:-1], r.points[1:]
+        n = np.maximum(1, np.ceil(np.hypot(*(b - a)[:, :2].T) / _SAMPLE_MM).astype(int))
+        seg = np.repeat(np.arange(len(a)), n)
+        t = (np.concatenate([np.arange(k) for k in n]) + 0.5) / n[seg]
+        p = a[seg] + t[:, None] * (b - a)[seg]
+        near = np.abs(p[:, 1] - y_mm) <= 0.5 * r.width_mm
+        if near.any():
+            xs, zs, hs = out.setdefault(r.feature, ([], [], []))
+            xs.append(p[near, 0])
+            zs.append(p[near, 2])
+            hs.append(r.height_mm[seg[near]])
+    return {f: tuple(np.concatenate(v) for v in vals) for f, vals in out.items()}
+
+
+def plot_slice(part, zmap: ZMap, *, y_mm: float | None = None):
+    """A matplotlib Figure (no pyplot state): the section at ``y_mm`` (default the middle row) and the top shell.
+
+    Left: every bead crossing the section as a vertical bar from its bottom to its top, coloured by
+    feature, over the design surface; right: the top shell's runs in plan view.
+    """
+    from matplotlib.figure import Figure
+
+    y = float(zmap.y_mm[zmap.shape[0] // 2]) if y_mm is None else float(y_mm)
+    fig = Figure(figsize=(15, 5.5), layout="constrained")
+    ax = fig.add_subplot(1, 2, 1)
+    for feature, (x, z, h) in sorted(_section(part.runs, y).items()):
+        ax.vlines(x, z - h, z, colors=_COLOURS[feature], linewidth=0.6, label=feature)
+    i = int(np.argmin(np.abs(zmap.y_mm - y)))
+    ax.plot(zmap.x_mm, zmap.z[i], "k-", linewidth=0.8, label="design surface")
+    ax.set(xlabel="x (mm)", ylabel="z (mm)",
+           title=f"section at y = {y:.2f} mm: {part.n_layers} planar layers, {part.n_shells} shells")
+    ax.legend(loc="lower center", fontsize=7, ncol=4)
+
+    ax2 = fig.add_subplot(1, 2, 2)
+    top = [r for r in part.runs if r.shell == part.n_shells]
+    for r in top:
+        ax2.plot(r.points[:, 0], r.points[:, 1], "-", color=_COLOURS[r.feature], linewidth=0.4)
+    ax2.axhline(y, color="k", linewidth=0.6, linestyle="--")
+    ax2.set(xlabel="x (mm)", ylabel="y (mm)", aspect="equal",
+            title=f"top shell: {len(top)} runs (dashed: the section)")
+    return fig

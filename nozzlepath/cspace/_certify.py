@@ -7,6 +7,7 @@ import math
 import numba
 import numpy as np
 
+from .._threading import serialized
 from ..tolerances import FOOTPRINT_EPS
 from .nozzle import Nozzle
 
@@ -34,6 +35,7 @@ def _slide_line(g, n, lo, hi, pre, suf, res):
         res[k] = max(suf[k], pre[k + width - 1])
 
 
+@serialized
 @numba.njit(cache=True, parallel=True)
 def _row_passes(base, specs, out):
     """out[k, i, j] = max over column offsets dx in [c0, c1] of base[i, j + dx] - cj * (j + dx).
@@ -54,6 +56,7 @@ def _row_passes(base, specs, out):
 _CHUNK = 32
 
 
+@serialized
 @numba.njit(cache=True, parallel=True)
 def _column_groups(rows, base, terms, groups, ok):
     """ok &= for every group: min over its terms of the term's bound <= base.

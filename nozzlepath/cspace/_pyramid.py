@@ -14,6 +14,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from .._threading import serialized
 from ..tolerances import FOOTPRINT_EPS
 from .nozzle import Nozzle
 
@@ -178,6 +179,7 @@ def search_point(pyr, offs, shapes, qi, qj, best, kp, stack, bounds):
     return best
 
 
+@serialized
 @numba.njit(cache=True, parallel=True)
 def search_grid(pyr, offs, shapes, kp, certified):
     """The ITO on the grid: a node's own height where ``certified`` proves nothing beats it, else the search."""
@@ -197,6 +199,7 @@ def search_grid(pyr, offs, shapes, kp, certified):
     return out
 
 
+@serialized
 @numba.njit(cache=True, parallel=True)
 def search_points(pyr, offs, shapes, qi, qj, kp):
     ny = shapes[0, 0]
@@ -324,6 +327,7 @@ def search_segment(pyr, offs, shapes, ai, aj, bi, bj, best, kp):
     return best
 
 
+@serialized
 @numba.njit(cache=True, parallel=True)
 def _fill_pyramids(z, s, pyr, offs, shapes):
     """Fill the pyramids. The tilted ones (rows 1-4) bound blocks only, so their level 0 is left unset."""
@@ -357,6 +361,7 @@ def _fill_pyramids(z, s, pyr, offs, shapes):
                     pyr[m, k] = best
 
 
+@serialized
 @numba.njit(cache=True, parallel=True)
 def _envelope_cells(dx, dy, kp, out):
     for k in numba.prange(dx.shape[0]):

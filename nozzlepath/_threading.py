@@ -1,0 +1,55 @@
+"""numba's threading layer for nozzlepath's parallel kernels: chosen once, here, before the first parallel launch.
+
+Default ``workqueue`` (numba's own pthreads pool, present with every numba): the other layers were measured to
+fail a long-running process or a shared machine (README, "Threading"):
+
+- ``tbb`` (picked by numba wherever a system libtbb12 exists) leaks about 7 KB per parallel launch, about 70 KB
+  per ``nl_surface`` (numba issue 10225); the training environments grew by 90 MB over 200,000 steps.
+- ``omp`` (GNU libgomp) aborts a forked child that launches a kernel, and its spinning threads slowed the
+  pyramids 50x on a busy 2-core machine.
+
+``workqueue`` is not thread-safe (two Python threads launching at once abort the process), so every parallel
+kernel is wrapped in :func:`serialized`: concurrent callers take turns, each launch still uses every thread.
+A user's ``NUMBA_THREADING_LAYER`` or ``NUMBA_THREADING_LAYER_PRIORITY`` is left as given; a layer numba
+already started (another library launched first) stays, as numba cannot change it.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import threading
+
+import numba
+from numba.np.ufunc import parallel as _parallel
+
+DEFAULT_LAYER = "workqueue"
+_USER_VARS = ("NUMBA_THREADING_LAYER", "NUMBA_THREADING_LAYER_PRIORITY")
+_LOCK = threading.RLock()
+
+
+def choose_layer() -> None:
+    """Point numba at :data:`DEFAULT_LAYER` unless the user chose a layer or numba's threads already run."""
+    if _parallel._is_initialized or any(v in os.environ for v in _USER_VARS):
+        return
+    numba.config.THREADING_LAYER = DEFAULT_LAYER
+
+
+def serialized(kernel):
+    """Wrap a ``parallel=True`` dispatcher: the layer is chosen before its launch, and launches take turns."""
+
+    @functools.wraps(kernel)
+    def launch(*args):
+        with _LOCK:
+            choose_layer()
+            return kernel(*args)
+
+    launch.dispatcher = kernel
+    return launch
+
+
+def describe() -> str:
+    """'workqueue, 2 threads' (the layer numba runs, or would pick now, and the kernels' thread count)."""
+    choose_layer()
+    layer = _parallel._threading_layer or f"{numba.config.THREADING_LAYER} (not started)"
+    return f"{layer}, {numba.get_num_threads()} threads"

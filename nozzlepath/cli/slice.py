@@ -20,9 +20,17 @@ from .common import (
     surface_inputs,
 )
 from .paths import require_suffix
+from .printer_args import (
+    add_printer_args,
+    machine_for_printer,
+    printer_from_args,
+    printer_inputs,
+    travel_report,
+)
 
 _S, _L, _P = Staircase(), LayerPlan(), SliceParams()
-_M = MachineParams(feed_mm_min=1800.0, retract_mm=0.8)
+#: A whole part prints at PrusaSlicer's perimeter speed (45 mm/s) unless --feed says otherwise.
+_M = MachineParams(feed_mm_min=2700.0)
 
 
 def add_parser(sub):
@@ -77,10 +85,12 @@ def add_parser(sub):
     s.add_argument("--allow-unprintable", action="store_true",
                    help="print the shells on the NL-surface even where the nozzle cannot reach the top")
     m = p.add_argument_group("machine")
-    m.add_argument("--z-hop", type=float, default=_P.z_hop_mm, metavar="MM",
-                   help=f"travel height above everything printed along a travel (default {_P.z_hop_mm})")
-    m.add_argument("--retract", type=float, default=_M.retract_mm, metavar="MM",
-                   help=f"filament retracted before each travel and restored after it (default {_M.retract_mm})")
+    m.add_argument("--z-hop", type=float, metavar="MM",
+                   help=f"travel height above everything printed along a travel (default: the printer's z-hop; "
+                        f"{_P.z_hop_mm} with --printer none)")
+    m.add_argument("--retract", type=float, metavar="MM",
+                   help="filament retracted before each travel and restored after it (default: the printer's; "
+                        "0 with --printer none)")
     m.add_argument("--feed", type=float, default=_M.feed_mm_min, metavar="MM_MIN",
                    help=f"print feed rate (default {_M.feed_mm_min:g})")
     m.add_argument("--travel-feed", type=float, default=_M.travel_feed_mm_min, metavar="MM_MIN",
@@ -88,6 +98,7 @@ def add_parser(sub):
     m.add_argument("--relative-e", action="store_true", help="relative E (M83) instead of absolute (M82)")
     m.add_argument("--offset", metavar="X,Y", help="G-code X,Y of grid node (0, 0) in mm (default 0,0)")
     m.add_argument("--z-offset", type=float, default=_M.z_offset_mm, metavar="MM", help="added to every Z (default 0)")
+    add_printer_args(p)
     o = p.add_argument_group("reports")
     o.add_argument("--json", metavar="REPORT", help="write the slice report as JSON (keys in the README)")
     o.add_argument("--plot", metavar="PNG", help="plot a cross-section of the part and the top shell's paths")
@@ -113,8 +124,9 @@ def _naming_flag(exc: ParameterError) -> ParameterError:
     return exc if flag is None else ParameterError(f"{flag}: {text}")
 
 
-def params_from_args(args) -> tuple[SliceParams, MachineParams]:
-    """(SliceParams, MachineParams) from the flags; ParameterError naming the flag, before any work."""
+def params_from_args(args, printer) -> tuple[SliceParams, MachineParams]:
+    """(SliceParams, MachineParams) from the flags and the printer; ParameterError naming the flag, before any work."""
+    hop = args.z_hop if args.z_hop is not None else (_P.z_hop_mm if printer is None else printer.z_hop_mm)
     try:
         stair = Staircase(first_layer_mm=args.first_layer_height, layer_mm=args.layer_height,
                           skin_layers=args.skin_layers, skin_mm=args.skin_height,
@@ -124,8 +136,9 @@ def params_from_args(args) -> tuple[SliceParams, MachineParams]:
                            support_layers=args.support_layers)
         params = SliceParams(stair=stair, layers=layers, lambda_max_mm=args.lambda_max, tol_mm=args.tol,
                              reach_tol_mm=args.reach_tol, skin_angle_deg=args.skin_angle, top_pattern=args.top_pattern,
-                             allow_unprintable=args.allow_unprintable, z_hop_mm=args.z_hop)
-        machine = MachineParams(feed_mm_min=args.feed, travel_feed_mm_min=args.travel_feed, retract_mm=args.retract,
+                             allow_unprintable=args.allow_unprintable, z_hop_mm=hop)
+        machine = MachineParams(feed_mm_min=args.feed, travel_feed_mm_min=args.travel_feed,
+                                retract_mm=args.retract if args.retract is not None else _M.retract_mm,
                                 relative_e=args.relative_e,
                                 offset_mm=parse_xy(args.offset, "--offset") if args.offset is not None else (0.0, 0.0),
                                 z_offset_mm=args.z_offset)
@@ -135,15 +148,16 @@ def params_from_args(args) -> tuple[SliceParams, MachineParams]:
 
 
 def run(args) -> int:
-    from ..gcode.write import gcode_text
+    from ..gcode.write import render_gcode
     from ..paths.slice import report as slice_report
     from ..paths.slice import slice_part
 
-    params, machine = params_from_args(args)
+    printer = printer_from_args(args)
+    params, machine = params_from_args(args, printer)
     require_suffix(args.output, ".gcode", "-o/--output")
     require_suffix(args.json, ".json", "--json")
     require_suffix(args.plot, ".png", "--plot")
-    inputs = surface_inputs(args)
+    inputs = dict(surface_inputs(args), **printer_inputs(args))
     outputs = {"-o/--output": args.output, "--json": args.json, "--plot": args.plot}
     check_outputs(inputs, outputs)
     zmap = surface_from_args(args)
@@ -152,17 +166,25 @@ def run(args) -> int:
         part = slice_part(zmap, nozzle, params, progress=not args.quiet)
     except ParameterError as exc:  # a value only the surface shows to be out of range
         raise _naming_flag(exc) from None
-    text = gcode_text(part, machine)
+    machine = machine_for_printer(machine, printer, retract_given=args.retract is not None,
+                                  offset_given=args.offset is not None, toolpath=part)
+    try:
+        rendered = render_gcode(part, machine, printer)
+    except ParameterError as exc:  # a feed written as F0, a part off the bed
+        raise _naming_flag(exc) from None
     report = slice_report(part, nozzle, feed_mm_min=machine.feed_mm_min,
                           travel_feed_mm_min=machine.travel_feed_mm_min, retract_mm=machine.retract_mm,
                           retract_feed_mm_min=machine.retract_feed_mm_min)
+    report.update(travel_report(part.travels), printer=printer.name if printer else "none")
+    if rendered.est_print_time_s is not None:
+        report["est_print_time_s"] = rendered.est_print_time_s
     require_finite_report(report, "--feed, --travel-feed, --retract, --z-hop")
     figure = None
     if args.plot:
         from ..plot.slice import plot_slice
 
         figure = png_bytes(plot_slice(part, zmap))
-    write_outputs(inputs, {"-o/--output": (args.output, text.encode("utf-8")),
+    write_outputs(inputs, {"-o/--output": (args.output, rendered.text.encode("utf-8")),
                            "--json": (args.json, json_bytes(report)) if args.json else None,
                            "--plot": (args.plot, figure) if args.plot else None})
     r = report

@@ -1,0 +1,152 @@
+"""`nozzlepath slice` end to end: a small part, its report and annotations, refusals, bad options, determinism."""
+
+import json
+
+import numpy as np
+import pytest
+
+from nozzlepath.cli import main
+from nozzlepath.gcode.read import read_gcode
+from nozzlepath.sim.simulate import SimulationParams, simulate
+from nozzlepath.surface.zmap import ZMap
+
+H = 0.2
+REPORT_KEYS = {"layers", "shells", "runs", "features", "extruded_length_mm", "travel_length_mm", "filament_mm",
+               "moves", "retractions", "est_print_time_s", "printable", "unreachable_fraction", "clamped_segments",
+               "shell_bead_height_mm", "lifts", "z_travel_mm", "printer"}
+
+
+def _dome():
+    y, x = np.mgrid[0:41, 0:41] * H
+    return 1.0 + 1.2 * np.exp(-((x - 4) ** 2 + (y - 4) ** 2) / 12)
+
+
+@pytest.fixture
+def surface(tmp_path):
+    path = tmp_path / "dome.npy"
+    np.save(path, _dome())
+    return str(path)
+
+
+def test_slice_writes_a_part_the_simulator_finds_on_the_design(tmp_path, surface, capsys):
+    out, rep, png = tmp_path / "part.gcode", tmp_path / "part.json", tmp_path / "part.png"
+    args = ["slice", surface, "--spacing", str(H), "-o", str(out), "--json", str(rep), "--plot", str(png), "--quiet"]
+    assert main(args) == 0
+    report = json.loads(rep.read_text())
+    assert REPORT_KEYS <= set(report)
+    assert report["shells"] == 3 and report["layers"] >= 5 and report["printable"] is True
+    assert report["printer"] == "generic-marlin"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "sliced" in capsys.readouterr().out
+    text = out.read_text()
+    # one layer marker per planar layer and per shell; PrusaSlicer's feature names
+    assert text.count(";LAYER_CHANGE") == report["layers"] + report["shells"]
+    for name in ("External perimeter", "Perimeter", "Solid infill", "Top solid infill"):
+        assert f";TYPE:{name}\n" in text
+    assert "G28" in text  # the printer's start code: a cold printer homes first
+    moves = read_gcode(out)
+    first_layer = text.splitlines().index(";LAYER_CHANGE") + 1  # the start code's prime line comes before it
+    assert int((moves.extruding & (moves.line > first_layer)).sum()) == report["moves"]["extruding"]
+    # where the printer profile centred the part: the first layer's perimeter corner against the grid's
+    offset = _offset(text)
+    sim = simulate(moves, ZMap(_dome(), H), SimulationParams(offset_mm=offset, interior_margin_mm=1.0))
+    assert sim.report["interior"]["uncovered_share"] == 0.0
+    assert sim.report["interior"]["max_abs_mm"] < 0.06
+
+
+def _offset(text):
+    """G-code X, Y of grid node (0, 0): the first external perimeter starts w/2 inside the part's corner."""
+    lines = text.splitlines()
+    k = lines.index(";TYPE:External perimeter")
+    xs, ys = [], []
+    for line in lines[k:]:
+        if line.startswith(";TYPE:") and line != ";TYPE:External perimeter":
+            break
+        if line.startswith("G1 X"):
+            words = dict((w[0], float(w[1:])) for w in line.split(";")[0].split()[1:])
+            xs.append(words["X"])
+            ys.append(words["Y"])
+    return min(xs) - 0.225, min(ys) - 0.225
+
+
+def test_bare_toolpath_and_same_inputs_same_bytes(tmp_path, surface):
+    args = ["slice", surface, "--spacing", str(H), "--printer", "none", "--quiet", "--skin-angle", "30",
+            "--infill-pattern", "grid", "--relative-e"]
+    a, b = tmp_path / "a.gcode", tmp_path / "b.gcode"
+    assert main(args + ["-o", str(a), "--json", str(tmp_path / "a.json"), "--plot", str(tmp_path / "a.png")]) == 0
+    assert main(args + ["-o", str(b), "--json", str(tmp_path / "b.json"), "--plot", str(tmp_path / "b.png")]) == 0
+    assert a.read_bytes() == b.read_bytes()
+    assert (tmp_path / "a.json").read_bytes() == (tmp_path / "b.json").read_bytes()
+    assert (tmp_path / "a.png").read_bytes() == (tmp_path / "b.png").read_bytes()
+    text = a.read_text()
+    assert "G28" not in text and "M83" in text
+    moves = read_gcode(a)
+    sim = simulate(moves, ZMap(_dome(), H), SimulationParams(interior_margin_mm=1.0))
+    assert sim.report["interior"]["uncovered_share"] == 0.0
+
+
+def test_unprintable_top_is_refused_then_sliced_when_allowed(tmp_path, capsys):
+    y, x = np.mgrid[0:41, 0:41] * H
+    spike = np.where(np.hypot(x - 4, y - 4) < 1.0, 4.0, 1.0)  # a 3 mm post: no cone reaches its foot
+    path = tmp_path / "post.npy"
+    np.save(path, spike)
+    out, rep = tmp_path / "post.gcode", tmp_path / "post.json"
+    args = ["slice", str(path), "--spacing", str(H), "-o", str(out), "--json", str(rep), "--quiet"]
+    assert main(args) == 3
+    err = capsys.readouterr().err
+    assert "unprintable" in err and "cone half-angle" in err
+    assert not out.exists() and not rep.exists()
+    assert main(args + ["--allow-unprintable"]) == 0
+    report = json.loads(rep.read_text())
+    assert report["printable"] is False and 0 < report["unreachable_fraction"] < 0.5
+    assert "cannot reach" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("flags,named", [
+    (["--layer-height", "0"], "--layer-height"),
+    (["--layer-height", "nan"], "--layer-height"),
+    (["--first-layer-height", "-0.2"], "--first-layer-height"),
+    (["--first-layer-height", "0.6"], "--layer-height/--first-layer-height"),
+    (["--skin-layers", "0"], "--skin-layers"),
+    (["--skin-height", "0.02"], "--min-bead-height"),
+    (["--min-bead-height", "0"], "--min-bead-height"),
+    (["--max-bead-height", "0.5"], "--max-bead-height"),
+    (["--width", "0"], "--width"),
+    (["--perimeters", "-1"], "--perimeters"),
+    (["--infill-density", "101"], "--infill-density"),
+    (["--bottom-layers", "-2"], "--bottom-layers"),
+    (["--support-layers", "-1"], "--support-layers"),
+    (["--lambda-max", "0"], "--lambda-max"),
+    (["--tol", "-1"], "--tol"),
+    (["--reach-tol", "0"], "--reach-tol"),
+    (["--skin-angle", "inf"], "--skin-angle"),
+    (["--z-hop", "0"], "--z-hop"),
+    (["--feed", "0"], "--feed"),
+    (["--travel-feed", "-5"], "--travel-feed"),
+    (["--retract", "-1"], "--retract"),
+    (["--offset", "1"], "--offset"),
+    (["--printer", "no-such-printer"], "--printer"),
+])
+def test_every_bad_option_exits_2_naming_it_and_writes_nothing(tmp_path, surface, capsys, flags, named):
+    out, rep = tmp_path / "x.gcode", tmp_path / "x.json"
+    assert main(["slice", surface, "--spacing", str(H), "-o", str(out), "--json", str(rep), "--quiet"] + flags) == 2
+    err = capsys.readouterr().err
+    assert named in err
+    assert not out.exists() and not rep.exists()
+
+
+@pytest.mark.parametrize("flags", [["--infill-pattern", "honeycomb"], ["--top-pattern", "spiral"],
+                                   ["--skin-layers", "2.5"], ["--perimeters", "x"]])
+def test_choices_and_integers_are_checked_by_the_parser(tmp_path, surface, flags):
+    with pytest.raises(SystemExit) as exc:
+        main(["slice", surface, "-o", str(tmp_path / "x.gcode"), "--quiet"] + flags)
+    assert exc.value.code == 2
+    assert not (tmp_path / "x.gcode").exists()
+
+
+def test_surface_below_the_bed_is_refused(tmp_path, capsys):
+    path = tmp_path / "low.npy"
+    np.save(path, np.full((21, 21), -1.0))
+    assert main(["slice", str(path), "-o", str(tmp_path / "x.gcode"), "--quiet"]) == 2
+    assert "bed" in capsys.readouterr().err
+    assert not (tmp_path / "x.gcode").exists()

@@ -6,6 +6,12 @@ Columns: wall seconds of the NL-surface (ITO), of plan (printability check + per
 travels; single-threaded) and its CPU seconds (the same when the machine is idle), of the G-code
 text, end to end (all three); NL-points and NL-points per wall second of plan. Defaults of PlanParams;
 peaks with allow_unprintable. The first run includes numba's compile (a warm-up plan is run first).
+
+Second table (``--skip-fall-line`` leaves it out): the fall-line top (``plan --quality`` and ``--pattern
+fall-line`` at its defaults) next to the raster's defaults on dome, saddle and wave, on the same NL-surface:
+plan wall seconds, NL-points, runs, extruded and travel length (3-D), the travels' vertical moves (lift
+plus descent, summed, mm; none goes to the safe height) and, for the fall-line, the XY travel
+of its runs in seeding order (each downhill to uphill) against the greedy nearest-end order it prints in.
 """
 
 from __future__ import annotations
@@ -19,8 +25,9 @@ import numpy as np
 
 from nozzlepath import Nozzle, ZMap, nl_surface
 from nozzlepath.gcode.write import gcode_text
+from nozzlepath.paths.fall_line import QUALITY
 from nozzlepath.paths.planner import plan
-from nozzlepath.paths.toolpath import PlanParams
+from nozzlepath.paths.toolpath import ExtrusionParams, PlanParams
 
 SHARED = os.path.join(os.path.dirname(__file__), "..", "examples")
 
@@ -45,9 +52,45 @@ def bench(name: str, zmap: ZMap, params: PlanParams) -> dict:
             "points": tp.n_points, "pts_per_s": tp.n_points / (t2 - t1), "lines": len(text.splitlines())}
 
 
+def _travel_xy(passes) -> float:
+    return float(sum(np.hypot(*(q.points[0, :2] - p.points[-1, :2])) for p, q in zip(passes[:-1], passes[1:],
+                                                                                      strict=True)))
+
+
+def bench_top(name: str, zmap: ZMap) -> list[dict]:
+    """The raster's defaults, the fall-line's defaults and ``--quality`` on one NL-surface (second table)."""
+    nls = nl_surface(zmap, Nozzle())
+    thin = ExtrusionParams(model="bead", bead_height_mm=QUALITY["bead_height_mm"])
+    rows = []
+    for label, params, extrusion in (("raster defaults", PlanParams(), None),
+                                     ("fall-line defaults", PlanParams(pattern="fall-line"), thin),
+                                     ("fall-line --quality", PlanParams(pattern="fall-line", tol_mm=QUALITY["tol_mm"]),
+                                      thin)):
+        t0 = time.perf_counter()
+        tp = plan(nls, params=params, extrusion=extrusion)
+        t1 = time.perf_counter()
+        lifts = sum(t[1, 2] - t[0, 2] + t[2, 2] - t[3, 2] for t in tp.travels[1:-1])
+        free = [p for p in tp.passes if p.kind != "perimeter"]
+        seeded = sorted((p if p.points[-1, 2] >= p.points[0, 2] else _Reversed(p) for p in free),
+                        key=lambda p: p.line_index)
+        rows.append({"surface": name, "pattern": label, "plan_s": t1 - t0, "points": tp.n_points,
+                     "runs": tp.n_passes, "extrude_mm": tp.extrude_length_mm, "travel_mm": tp.travel_length_mm,
+                     "lift_mm": lifts, "greedy_xy_mm": _travel_xy(free),
+                     "seeded_xy_mm": _travel_xy(seeded) if params.pattern == "fall-line" else float("nan")})
+    return rows
+
+
+class _Reversed:
+    """A pass seen from its other end (only ``points`` and ``line_index``)."""
+
+    def __init__(self, p):
+        self.points, self.line_index = p.points[::-1], p.line_index
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--skip-large", action="store_true", help="leave out the 2001x2001 map")
+    ap.add_argument("--skip-fall-line", action="store_true", help="leave out the fall-line table")
     args = ap.parse_args(argv)
     cases = []
     for name in ("dome", "saddle", "wave", "peaks"):
@@ -67,6 +110,19 @@ def main(argv=None) -> int:
               f"{r['plan_cpu_s']:>10.2f} {r['gcode_s']:>8.2f} {r['total_s']:>7.2f} {r['points']:>9d} "
               f"{r['pts_per_s']:>9.0f}")
         sys.stdout.flush()
+    if args.skip_fall_line:
+        return 0
+    plan(ZMap(dome(41, 0.25), 0.25), Nozzle(), PlanParams(pattern="fall-line"))  # compile outside the timings
+    head = f"\n{'surface':<8} {'pattern':<20} {'plan s':>7} {'NL-points':>9} {'runs':>5} {'extrude mm':>10} " \
+           f"{'travel mm':>9} {'up+down mm':>10} {'XY travel mm':>12} {'seed order':>10}"
+    print(head)
+    print("-" * len(head))
+    for name in ("dome", "saddle", "wave"):
+        for r in bench_top(name, ZMap(np.load(os.path.join(SHARED, f"{name}.npy")), 0.1)):
+            print(f"{r['surface']:<8} {r['pattern']:<20} {r['plan_s']:>7.2f} {r['points']:>9d} {r['runs']:>5d} "
+                  f"{r['extrude_mm']:>10.0f} {r['travel_mm']:>9.0f} {r['lift_mm']:>10.0f} {r['greedy_xy_mm']:>12.0f} "
+                  f"{r['seeded_xy_mm']:>10.0f}")
+            sys.stdout.flush()
     return 0
 
 

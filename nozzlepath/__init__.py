@@ -26,7 +26,8 @@ _API = {
     "Nozzle": ".cspace.nozzle", "load_nozzle": ".cspace.nozzle",
     "NLSurface": ".cspace.nlsurface", "nl_surface": ".cspace.nlsurface", "inverse_tool_offset": ".cspace.nlsurface",
     "check_printability": ".cspace.printability",
-    "plan": ".paths.planner", "PlanParams": ".paths.toolpath", "MachineParams": ".paths.toolpath",
+    "plan": ".paths.planner", "plan_top": ".paths.fall_line",
+    "PlanParams": ".paths.toolpath", "MachineParams": ".paths.toolpath",
     "ExtrusionParams": ".paths.toolpath", "Toolpath": ".paths.toolpath",
     "write_gcode": ".gcode.write", "gcode_text": ".gcode.write", "read_gcode": ".gcode.read",
     "simulate": ".sim.simulate", "SimulationParams": ".sim.simulate",
@@ -36,7 +37,8 @@ __all__ = [
     "ExtrusionParams", "GCodeError", "InputError", "MachineParams", "NLSurface", "Nozzle", "NozzleError",
     "NozzlePathError", "ParameterError", "PlanParams", "SimulationParams", "SurfaceError", "Toolpath",
     "UnprintableError", "ZMap", "__version__", "check_printability", "gcode_text", "inverse_tool_offset",
-    "load_nozzle", "load_surface", "load_zmap", "nl_surface", "plan", "read_gcode", "simulate", "write_gcode",
+    "load_nozzle", "load_surface", "load_zmap", "nl_surface", "plan", "plan_top", "read_gcode", "simulate",
+    "write_gcode",
 ]
 
 

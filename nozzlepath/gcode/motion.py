@@ -50,8 +50,8 @@ def axis_limited_feed_mm_min(delta_mm, de_mm, feed_mm_min, limits: MotionLimits)
     kinematic = length > 1e-9
     path = np.where(kinematic, length, np.abs(de))
     cap = np.where(kinematic, 60.0 * limits.max_velocity_mm_s, np.inf)
-    axes = np.column_stack((np.abs(d), np.abs(de)))
-    with np.errstate(divide="ignore", invalid="ignore"):
+    axes = np.column_stack((np.where(kinematic[:, None], np.abs(d), 0.0), np.abs(de)))  # an E-only move: E alone
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         per_axis = 60.0 * np.asarray(limits.max_feed_mm_s) * path[:, None] / axes
     cap = np.minimum(cap, np.nanmin(np.where(axes > 0, per_axis, np.inf), axis=1))
     return np.where(feed > cap, np.floor(cap), feed)

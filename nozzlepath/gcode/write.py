@@ -379,7 +379,7 @@ def _with_printer(toolpath, m: MachineParams, printer: PrinterProfile) -> Render
             text.append(f"; estimated printing time (normal mode) = {format_dhms(total)}")
         elif isinstance(line, _Progress):
             t = next(elapsed)
-            pct = 100 if total <= 0 else min(100, int(100.0 * t / total))
+            pct = 100 if total <= 0 else min(100, int(100.0 * t / total + 1e-9))  # the last slot is 100, not 99.99
             progress = f"M73 P{pct} R{max(0, round((total - t) / 60.0))}"
             if progress != last:
                 text.append(progress)

@@ -234,9 +234,11 @@ def test_firmware_retraction_and_non_finite_toolpaths():
     m = MachineParams(offset_mm=(100, 100), retract_mm=1.0)
     text = gcode_text(tp, m, p)
     assert text.count("G10 ; retract") == len(tp.passes) - 1 == text.count("G11 ; restore")
-    assert "; retract" not in text.replace("G10 ; retract", "")
+    part = text[:text.index("; end of toolpath")]
+    assert "; retract" not in part.replace("G10 ; retract", "")  # the end code's own retraction is a G1 E
     moves = parse_gcode(text)
-    assert not np.any(moves.e_mm[moves.start_mm[:, 2] > 1.0] < 0)  # the firmware retracts, E never goes back
+    end = part.count("\n") + 1
+    assert not np.any(moves.e_mm[moves.line < end] < 0)  # the firmware retracts: E never goes back
     bad = dataclasses.replace(tp, travels=(tp.travels[0] * np.nan,) + tp.travels[1:])
     with pytest.raises(GCodeError, match="NaN"):
         gcode_text(bad, m, p)

@@ -164,19 +164,25 @@ def read_mesh(path, *, units: str | None = None) -> np.ndarray:
         raise SurfaceError(f"a mesh file must be {', '.join(MESH_SUFFIXES)}, got {path}")
     data = read_input(path, "mesh file", SurfaceError)
     _check_content(path, data, kind)
+    file_units = None
     try:
-        scene = trimesh.load_scene(io.BytesIO(data), file_type=kind, process=False)
-        mesh = scene.to_mesh()
+        if kind == "stl":  # trimesh's STL reader without a Trimesh object (no caches, no hashing: 1 M triangles)
+            loaded = trimesh.exchange.stl.load_stl(io.BytesIO(data))
+            vertices, faces = loaded.get("vertices", np.zeros((0, 3))), loaded.get("faces", np.zeros((0, 3)))
+        else:
+            scene = trimesh.load_scene(io.BytesIO(data), file_type=kind, process=False)
+            mesh = scene.to_mesh()
+            vertices, faces = mesh.vertices, mesh.faces
+            file_units = _UNIT_NAMES.get(str(scene.metadata.get("units", "")).lower()) if kind == "3mf" else None
     except Exception as exc:  # trimesh's parsers raise anything on a broken file
         raise SurfaceError(f"cannot read {path} as {kind.upper()}: {exc}") from None
-    tri = np.asarray(mesh.vertices, dtype=np.float64)[np.asarray(mesh.faces, dtype=np.int64)]
+    tri = _triangles(np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int64))
     if tri.shape[0] == 0:
         raise SurfaceError(f"{path} holds no triangles: an empty mesh, or not really {kind.upper()}")
-    bad = ~np.isfinite(tri).all(axis=(1, 2))
-    if bad.any():
+    if not np.isfinite(tri).all():
+        bad = ~np.isfinite(tri).all(axis=(1, 2))
         raise SurfaceError(f"{path}: {int(bad.sum())} of {len(tri)} triangles have NaN or infinite vertex "
                            f"coordinates (first: triangle {int(np.argmax(bad))})")
-    file_units = _UNIT_NAMES.get(str(scene.metadata.get("units", "")).lower()) if kind == "3mf" else None
     scale = UNITS_MM[units or file_units or "mm"]
     if scale != 1.0:
         tri *= scale
@@ -184,10 +190,25 @@ def read_mesh(path, *, units: str | None = None) -> np.ndarray:
     return tri
 
 
+def _triangles(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) vertices of the faces; a view when the faces are 0, 1, 2, ... (every STL)."""
+    if faces.size == len(vertices) and np.array_equal(faces.ravel(), np.arange(faces.size)):
+        return vertices.reshape(-1, 3, 3)
+    return vertices[faces]
+
+
+def _any_area(tri: np.ndarray, chunk: int = 65536) -> bool:
+    """Whether any triangle has a nonzero cross product of its edges (chunks: usually the first decides)."""
+    for k in range(0, len(tri), chunk):
+        t = tri[k:k + chunk]
+        if np.any(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]) != 0):
+            return True
+    return False
+
+
 def check_mesh(tri: np.ndarray, name: str) -> None:
     """SurfaceError for all-degenerate or oversized meshes; SurfaceWarning for open edges."""
-    area2 = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-    if not (area2 > 0).any():
+    if not _any_area(tri):
         raise SurfaceError(f"{name}: all {len(tri)} triangles are degenerate (zero area): no surface")
     lo, hi = _bounds(tri)
     size = hi - lo

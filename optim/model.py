@@ -146,12 +146,13 @@ def check_feasible(data: ModelData) -> None:
     band = [b for b in range(data.band_width_mm.shape[0]) if data.has_part[b]]
     for b in band:
         if data.scallop_spacing_mm[b] < lo:
-            need = f"<= {data.scallop_spacing_mm[b]:.4f} mm" if data.scallop_spacing_mm[b] > 0 else f"under {lo:.4f} mm"
-            raise InfeasibleError(
-                f"scallop: band {b} needs a pick spacing {need} to keep the scallop within the tolerance, below "
-                f"the minimum spacing {lo:.4f} mm (--min-spacing); raise --scallop or lower --min-spacing",
-                "scallop",
-            )
+            if data.scallop_spacing_mm[b] > 0:
+                why = (f"needs a pick spacing <= {data.scallop_spacing_mm[b]:.4f} mm to keep the scallop within the "
+                       f"tolerance, below the minimum spacing {lo:.4f} mm (--min-spacing)")
+            else:
+                why = (f"cannot keep the scallop within the tolerance at any pick spacing at or above the minimum "
+                       f"spacing {lo:.4f} mm (--min-spacing)")
+            raise InfeasibleError(f"scallop: band {b} {why}; raise --scallop or lower --min-spacing", "scallop")
         if data.coverage_mm[b] < lo:
             raise InfeasibleError(
                 f"coverage: band {b} is so steep across the passes that w*cos(alpha_p) = {data.coverage_mm[b]:.4f} mm "

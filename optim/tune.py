@@ -20,7 +20,7 @@ import numpy as np
 from nozzlepath.checks import number
 from nozzlepath.cspace.nlsurface import NLSurface
 from nozzlepath.errors import ParameterError
-from nozzlepath.paths.bead import bead_height_mm
+from nozzlepath.paths.bead import MAX_BEAD_WIDTH_MM, bead_height_mm
 from nozzlepath.paths.extrusion import filament_per_mm
 from nozzlepath.paths.toolpath import ExtrusionParams, MachineParams, PlanParams
 
@@ -34,6 +34,13 @@ __all__ = ["CONSTRAINT_GROUPS", "TuneParams", "TuneResult", "main", "tune"]
 DEFAULT_SCALLOP_MM = 0.1
 #: Exit status of ``--plan`` when the planned output misses a tolerance (its G-code and JSON are still written).
 EXIT_TOLERANCES_NOT_MET = 4
+#: Bounds on the model's size: the GP grows with bands x bins (100 bands took 40 s and 2.6 GB; 40 take 4 s).
+MAX_BANDS, MAX_BINS, MAX_BAND_BINS = 50, 50, 500
+#: Finest --angle-step (degrees): 180 candidate angles, about 0.1 s each.
+MIN_ANGLE_STEP_DEG = 1.0
+#: Bounds on lengths (mm), feeds (mm/min), segment rates (1/s) and the smallest pick spacing (mm): beyond any
+#: printer, and they keep the model's numbers in floating point.
+MAX_LENGTH_MM, MIN_FEED_MM_MIN, MAX_FEED_MM_MIN, MAX_SEGMENTS_PER_S, MIN_SPACING_MM = 1000.0, 0.1, 1e6, 1e5, 0.01
 DEFAULT_ANGLE_STEP_DEG = 15.0
 #: Each band's cusp is held under --scallop at this percentile of its cross-slope: the simulator's scallop
 #: is a median over the part, and a band's steepest tenth is where its cusps peak.
@@ -104,12 +111,14 @@ class TuneParams:
 
     def __post_init__(self):
         s = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
-        for name in ("width_mm", "tol_mm", "scallop_mm", "lambda_cap_mm", "feed_mm_min", "travel_feed_mm_min",
-                     "max_segments_per_s"):
-            s(name, number(name, getattr(self, name), low=0.0, low_open=True))
-        for name in ("min_spacing_mm", "bead_height_mm"):
+        for name, high in (("width_mm", MAX_BEAD_WIDTH_MM), ("tol_mm", MAX_LENGTH_MM), ("scallop_mm", MAX_LENGTH_MM),
+                           ("lambda_cap_mm", MAX_LENGTH_MM), ("max_segments_per_s", MAX_SEGMENTS_PER_S)):
+            s(name, number(name, getattr(self, name), low=0.0, low_open=True, high=high))
+        for name in ("feed_mm_min", "travel_feed_mm_min"):
+            s(name, number(name, getattr(self, name), low=MIN_FEED_MM_MIN, high=MAX_FEED_MM_MIN))
+        for name, low in (("min_spacing_mm", MIN_SPACING_MM), ("bead_height_mm", 0.0)):
             if getattr(self, name) is not None:
-                s(name, number(name, getattr(self, name), low=0.0, low_open=True))
+                s(name, number(name, getattr(self, name), low=low, low_open=low == 0.0, high=MAX_BEAD_WIDTH_MM))
         if self.min_spacing_mm is None:
             s("min_spacing_mm", self.width_mm / 2.0)
         if self.min_spacing_mm > self.width_mm:
@@ -119,16 +128,16 @@ class TuneParams:
             raise ParameterError(f"scallop_percentile must be in (0, 100], got {q}")
         s("scallop_percentile", q)
         s("max_spacing_ratio", number("max_spacing_ratio", self.max_spacing_ratio, low=1.0))
-        s("n_bands", number("n_bands", self.n_bands, low=1, integer=True))
-        s("n_bins", number("n_bins", self.n_bins, low=1, integer=True))
-        s("pass_weight", number("pass_weight", self.pass_weight, low=0.0))
+        s("n_bands", number("n_bands", self.n_bands, low=1, high=MAX_BANDS, integer=True))
+        s("n_bins", number("n_bins", self.n_bins, low=1, high=MAX_BINS, integer=True))
+        if self.n_bands * self.n_bins > MAX_BAND_BINS:
+            raise ParameterError(f"n_bands x n_bins must be at most {MAX_BAND_BINS} (the GP's size), got "
+                                 f"{self.n_bands} x {self.n_bins}")
+        s("pass_weight", number("pass_weight", self.pass_weight, low=0.0, high=1e6))
         if self.angle_deg is not None:
-            s("angle_deg", number("angle_deg", self.angle_deg))
-        step = number("angle_step_deg", self.angle_step_deg, low=0.0, low_open=True)
-        if step > 180.0:
-            raise ParameterError(f"angle_step_deg must be in (0, 180], got {step}")
-        s("angle_step_deg", step)
-        s("clearance_mm", number("clearance_mm", self.clearance_mm, low=0.0))
+            s("angle_deg", number("angle_deg", self.angle_deg, low=-3600.0, high=3600.0))
+        s("angle_step_deg", number("angle_step_deg", self.angle_step_deg, low=MIN_ANGLE_STEP_DEG, high=180.0))
+        s("clearance_mm", number("clearance_mm", self.clearance_mm, low=0.0, high=MAX_LENGTH_MM))
         if not isinstance(self.perimeters, (bool, np.bool_)):
             raise ParameterError(f"perimeters must be True or False, got {self.perimeters!r}")
         s("perimeters", bool(self.perimeters))
@@ -421,8 +430,27 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+# TuneParams field (how its refusals start) -> the flag that sets it.
+_FLAGS = {"width_mm": "--width", "tol_mm": "--tol", "scallop_mm": "--scallop",
+          "scallop_percentile": "--scallop-percentile", "min_spacing_mm": "--min-spacing",
+          "lambda_cap_mm": "--lambda-cap", "feed_mm_min": "--feed", "travel_feed_mm_min": "--travel-feed",
+          "max_segments_per_s": "--max-segments-per-s", "max_spacing_ratio": "--max-ratio", "n_bands": "--bands",
+          "n_bins": "--bins", "n_bands x n_bins": "--bands/--bins",
+          "pass_weight": "--pass-weight", "angle_deg": "--angle", "angle_step_deg": "--angle-step",
+          "bead_height_mm": "--bead-height", "bead height": "--bead-height", "clearance_mm": "--clearance"}
+
+
 def params_from_args(args) -> TuneParams:
-    """TuneParams from the parsed flags; ParameterError for a bad value (before any work)."""
+    """TuneParams from the parsed flags; ParameterError naming the flag for a bad value (before any work)."""
+    from nozzlepath.cli.common import naming_flag
+
+    try:
+        return _params(args)
+    except ParameterError as exc:
+        raise naming_flag(exc, _FLAGS) from None
+
+
+def _params(args) -> TuneParams:
     text = str(args.angle).strip().lower()
     if text == "auto":
         angle = None
@@ -445,6 +473,7 @@ def run(args) -> int:
     """The CLI's work: exit 0, or raise (``run_guarded`` maps errors to exit 2 and 3)."""
     from nozzlepath.cli.common import (
         EXIT_OK,
+        naming_flag,
         nozzle_from_args,
         require_finite_report,
         surface_from_args,
@@ -465,7 +494,12 @@ def run(args) -> int:
     report = check_printability(nls, params.tol_mm, suggest_nozzle=False)
     if not report.printable and not args.allow_unprintable:
         raise UnprintableError(report.summary(), report)
-    result = tune(nls, params, progress=not args.quiet)
+    try:
+        result = tune(nls, params, progress=not args.quiet)
+    except InfeasibleError:
+        raise
+    except ParameterError as exc:  # a value only the surface shows to be out of range
+        raise naming_flag(exc, _FLAGS) from None
     print(result.table())
     out = result.to_dict()
     out["printable"] = bool(report.printable)

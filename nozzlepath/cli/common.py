@@ -105,6 +105,14 @@ def surface_from_args(args):
     return zmap
 
 
+def naming_flag(exc: ParameterError, flags: dict) -> ParameterError:
+    """``exc`` with the flag the user typed in front, where its message starts with a field name of ``flags``
+    (field name -> flag; the longest name that matches wins)."""
+    text = str(exc)
+    key = next((k for k in sorted(flags, key=len, reverse=True) if text.startswith(k)), None)
+    return exc if key is None else ParameterError(f"{flags[key]}: {text}")
+
+
 def surface_inputs(args) -> dict:
     """The input files of a surface verb: flag -> path (None where not given), for ``fileio.check_outputs``."""
     return {"SURFACE": args.surface, "--nozzle": getattr(args, "nozzle", None)}

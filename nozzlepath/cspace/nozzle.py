@@ -27,6 +27,8 @@ from ..tolerances import DIAMETER_EPS_MM
 
 # No part of a printer's nozzle is a metre long; the bound keeps every computation in range.
 MAX_LENGTH_MM = 1000.0
+#: Smallest aperture and filament diameter (mm): a micrometre (extrusion divides by their squares).
+MIN_DIAMETER_MM = 1e-3
 #: Largest nozzle file read (bytes): a nozzle is a dozen numbers.
 MAX_NOZZLE_FILE_BYTES = 1 << 20
 
@@ -91,7 +93,7 @@ class Nozzle:
             raise NozzleError(f"block offset must be two numbers DX,DY in mm, got {self.block_offset_mm!r}") from None
         set_(self, "block_offset_mm", (_finite("block offset dx", dx), _finite("block offset dy", dy)))
         for name, attr in (("aperture", "aperture_mm"), ("filament_diameter", "filament_diameter_mm")):
-            set_(self, attr, _finite(f"{name} (mm)", getattr(self, attr), low=0, low_open=True))
+            set_(self, attr, _finite(f"{name} (mm)", getattr(self, attr), low=MIN_DIAMETER_MM))
 
     @property
     def tip_radius_mm(self) -> float:

@@ -34,7 +34,7 @@ from scipy import ndimage
 from ..checks import number, xy_pair
 from ..errors import GCodeError, ParameterError
 from ..gcode.read import Moves
-from ..paths.bead import bead_height_mm, edge_drop_mm, max_bead_area_mm2
+from ..paths.bead import MAX_BEAD_WIDTH_MM, bead_height_mm, edge_drop_mm, max_bead_area_mm2
 from ..surface.zmap import ZMap
 from ..tolerances import BEAD_EDGE_EPS_MM, LENGTH_EPS_MM
 
@@ -84,6 +84,8 @@ class SimulationParams:
         s("offset_mm", xy_pair("offset", self.offset_mm))
         s("z_offset_mm", number("z offset", self.z_offset_mm))
         w = _positive_or_none("bead width", self.bead_width_mm)
+        if w is not None and w > MAX_BEAD_WIDTH_MM:
+            raise ParameterError(f"bead width must be in (0, {MAX_BEAD_WIDTH_MM:g}] mm, got {w}")
         h = _positive_or_none("bead height", self.bead_height_mm)
         if w is not None and h is not None and h > w:
             raise ParameterError(f"bead height must be in (0, bead width = {w}] mm, got {h}")
@@ -379,7 +381,7 @@ def simulate(moves: Moves, zmap: ZMap, params: SimulationParams | None = None, *
     error = np.where(mask, height - zmap.z, np.nan)
     interior = interior_mask(mask, zmap.spacing_mm, params.interior_margin_mm)
     width = float(np.median(beads.width_mm)) if beads.width_mm.size else (params.bead_width_mm or DEFAULT_BEAD_WIDTH_MM)
-    window = 2 * int(round(width / zmap.spacing_mm)) + 1
+    window = 2 * int(round(min(width / zmap.spacing_mm, max(zmap.shape)))) + 1  # beyond the grid: the grid
     visible = np.unique(owner[mask & (owner >= 0)])
     ext = moves.extruding
     laid = moves.deposit_mm

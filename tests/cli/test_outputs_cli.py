@@ -65,3 +65,17 @@ def test_plan_outputs_as_a_set_on_a_full_disk(work, capsys, monkeypatch):
     err = capsys.readouterr().err
     assert "cannot write --json p.json: No space left on device; no output was written" in err
     assert sorted(os.listdir(work)) == before  # neither file, no temporary
+
+
+@pytest.mark.parametrize("argv, named", [
+    (["plan", "a.npy", "-o", "p.gcode", "--filament-diameter=1e-308", "--quiet"], "--filament-diameter: filament"),
+    (["plan", "a.npy", "-o", "p.gcode", "--aperture=1e-308", "--quiet"], "--aperture: aperture"),
+    (["plan", "a.npy", "-o", "p.gcode", "--offset=", "--quiet"], "--offset must be two numbers"),
+    (["simulate", "g.gcode", "--surface", "a.npy", "--bead-width=1e308", "--json", "p.json"], "bead width must be"),
+])
+def test_options_that_crashed_are_refused(work, capsys, argv, named):
+    before = sorted(os.listdir(work))
+    assert main([*argv, "--spacing", "0.8"]) == 2
+    err = capsys.readouterr().err
+    assert named in err and "Traceback" not in err
+    assert sorted(os.listdir(work)) == before

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import ast
 import importlib
+import importlib.util
 import sys
 
 from .common import run_guarded
@@ -12,9 +14,27 @@ from .common import run_guarded
 VERBS = ("zmap", "ito", "check", "plan", "slice", "simulate")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _summary(name: str) -> str:
+    """A verb's one-line help, read from its module's source (the ``help=`` of its add_parser call), not imported."""
+    full = f"{__name__}.{name}"
+    tree = ast.parse(importlib.util.find_spec(full).loader.get_source(full))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call) and getattr(node.func, "attr", None) == "add_parser":
+            for kw in node.keywords:
+                if kw.arg == "help" and isinstance(kw.value, ast.Constant):
+                    return kw.value.value
+    return (ast.get_docstring(tree) or name).splitlines()[0]
+
+
+def build_parser(argv=None) -> argparse.ArgumentParser:
+    """The parser for ``argv``: only the verb it names is imported (none for ``--help``, ``--version`` or a typo).
+
+    Verb modules import the heavy machinery (numba kernels) inside ``run``, so help and argument errors stay
+    fast. ``argv=None`` builds every verb.
+    """
     from .. import __version__
 
+    named = next((a for a in argv if not a.startswith("-")), None) if argv is not None else None
     parser = argparse.ArgumentParser(
         prog="nozzlepath",
         description="Collision-free non-planar toolpaths for point-based 3-D printers, from a Z-map.",
@@ -22,14 +42,18 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"nozzlepath {__version__}")
     sub = parser.add_subparsers(dest="verb", metavar="VERB", required=True)
     for name in VERBS:
-        module = importlib.import_module(f"{__name__}.{name}")
-        verb_parser = module.add_parser(sub)
-        verb_parser.set_defaults(_run=module.run)
+        if argv is None or name == named:
+            module = importlib.import_module(f"{__name__}.{name}")
+            verb_parser = module.add_parser(sub)
+            verb_parser.set_defaults(_run=module.run)
+        else:
+            sub.add_parser(name, help=_summary(name), add_help=False)
     return parser
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser(argv).parse_args(argv)
     return run_guarded(args._run, args)
 
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from ..cspace.nlsurface import nl_surface
 from ..cspace.printability import DEFAULT_TOL_MM, check_printability, validate_tol
 from ..fileio import check_outputs, json_bytes, png_bytes, write_outputs
 from .common import (
@@ -39,7 +38,10 @@ def run(args) -> int:
     inputs = surface_inputs(args)
     check_outputs(inputs, {"--json": args.json, "--plot": args.plot})
     zmap = surface_from_args(args)
-    nls = nl_surface(zmap, nozzle_from_args(args))
+    nozzle = nozzle_from_args(args)
+    from ..cspace.nlsurface import nl_surface  # numba: loaded once every argument is checked
+
+    nls = nl_surface(zmap, nozzle)
     report = check_printability(nls, tol)
     print(report.summary())
     figure = None

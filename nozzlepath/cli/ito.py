@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import sys
 
-from ..cspace.nlsurface import nl_surface
 from ..fileio import check_outputs, npy_bytes, write_outputs
 from .common import add_nozzle_args, add_surface_args, nozzle_from_args, surface_from_args, surface_inputs
 from .paths import require_suffix
@@ -29,6 +28,8 @@ def run(args) -> int:
     check_outputs(inputs, {"-o/--output": args.output})
     zmap = surface_from_args(args)
     nozzle = nozzle_from_args(args)
+    from ..cspace.nlsurface import nl_surface  # numba: loaded once every argument is checked
+
     nls = nl_surface(zmap, nozzle)
     write_outputs(inputs, {"-o/--output": (args.output, npy_bytes(nls.z_nl))})
     ny, nx = zmap.shape

@@ -8,13 +8,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..checks import number
 from ..tolerances import REL_EPS
-from .nlsurface import NLSurface, envelope_height, nl_surface
 from .nozzle import Nozzle
+
+if TYPE_CHECKING:  # the kernels load where they run: `nozzlepath check --help` imports no numba
+    from .nlsurface import NLSurface
 
 DEFAULT_TOL_MM = 0.01
 # Bisection on the half-angle stops when the bracket is this narrow (degrees).
@@ -105,6 +108,8 @@ def max_slope_deg(zmap) -> float:
 
 def limiting_part(nls: NLSurface, i: int, j: int) -> str:
     """Which part of the nozzle ('tip face', 'cone', 'shoulder', 'block') sets z_NL at node (i, j)."""
+    from .nlsurface import envelope_height
+
     zm, noz = nls.zmap, nls.nozzle
     ii, jj = np.nonzero(zm.mask)
     h = zm.spacing_mm
@@ -127,6 +132,8 @@ def _unreachable(nls: NLSurface, tol: float) -> np.ndarray:
 
 
 def is_printable(zmap, nozzle: Nozzle, tol_mm: float) -> bool:
+    from .nlsurface import nl_surface
+
     return not _unreachable(nl_surface(zmap, nozzle), tol_mm).any()
 
 

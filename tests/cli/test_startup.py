@@ -1,0 +1,78 @@
+"""CLI start-up: help and argument errors load no numba kernels (the heavy imports happen inside a verb's run).
+
+Each case runs in a fresh interpreter and inspects ``sys.modules``; nothing here is timed (benchmarks/bench_cli.py
+measures the wall time).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from nozzlepath.cli import VERBS
+
+HEAVY = ("numba", "scipy", "matplotlib")
+# Verbs whose parser still needs modules that import numba at module level (their defaults live there).
+HEAVY_PARSERS = {"slice", "simulate"}
+
+PROBE = """
+import contextlib, io, json, sys
+import nozzlepath.cli
+HEAVY = json.loads(sys.argv[2])
+argv = json.loads(sys.argv[1])
+err = io.StringIO()
+with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
+    try:
+        code = nozzlepath.cli.main(argv)
+    except SystemExit as exc:
+        code = exc.code
+print(json.dumps({"code": code, "stderr": err.getvalue(), "loaded": [m for m in HEAVY if m in sys.modules]}))
+"""
+
+
+def _probe(argv):
+    cmd = [sys.executable, "-c", PROBE, json.dumps(argv), json.dumps(HEAVY)]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["--version"], [], ["no-such-verb"]])
+def test_top_level_help_and_errors_load_no_heavy_module(argv):
+    r = _probe(argv)
+    assert r["code"] == (0 if argv and argv[0].startswith("--") else 2)
+    assert r["loaded"] == []
+
+
+def test_top_level_help_lists_every_verb_with_its_summary():
+    out = subprocess.run([sys.executable, "-m", "nozzlepath", "--help"], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0
+    text = " ".join(out.stdout.split())
+    for verb in VERBS:
+        assert f" {verb} " in text
+    assert "printability check: unreachable area" in text  # check's own help=, read without importing it
+
+
+@pytest.mark.parametrize("verb", [v for v in VERBS if v not in HEAVY_PARSERS])
+def test_verb_help_loads_no_numba(verb):
+    r = _probe([verb, "--help"])
+    assert r["code"] == 0
+    assert r["loaded"] == []
+
+
+@pytest.mark.parametrize("verb", [v for v in VERBS if v not in HEAVY_PARSERS])
+def test_verb_argument_error_loads_no_numba(verb):
+    r = _probe([verb, "--spacing", "abc"])
+    assert r["code"] == 2 and "--spacing" in r["stderr"]
+    assert r["loaded"] == []
+
+
+def test_bad_value_is_refused_before_any_kernel(tmp_path):
+    surface = tmp_path / "s.npy"
+    surface.write_bytes(b"not an array")
+    r = _probe(["check", str(surface), "--tol", "-1"])
+    assert r["code"] == 2 and "tol" in r["stderr"]
+    assert "numba" not in r["loaded"]

@@ -24,7 +24,10 @@ groove between neighbours, and a feed direction along the slope (or along lines 
 straight on) shrinks m and the chord error. So "levers" = ``--width 0.34 --extrusion bead
 --bead-height 0.1`` at each feed angle. The tuner row asks ``python -m optim.tune`` (the cvxpy
 geometric program) for its cheapest plan whose predicted cusp between beads stays within 0.03 mm,
-over all feed angles, and simulates the G-code its ``--plan`` writes. The simulator's bead is 0.45 mm
+over all feed angles, and simulates the G-code its ``--plan`` writes. The fall-line rows: ``--pattern
+fall-line`` (its defaults: the bead model at 0.1 mm, tol 0.01) and ``--quality`` (the same at tol 0.003);
+the tuner does not model the fall-line pattern (its program is over the raster's bands), so there is no
+tuned fall-line row. The simulator's bead is 0.45 mm
 wide for nozzlepath's files (PrusaSlicer's files carry their own ;WIDTH: annotations).
 
 PrusaSlicer: ``apt-get install -y --no-install-recommends prusa-slicer`` (Debian/Ubuntu; these
@@ -62,6 +65,8 @@ from nozzlepath.surface.zmap import ZMap, load_zmap  # noqa: E402
 
 LEVERS = ("--width", "0.34", "--extrusion", "bead", "--bead-height", "0.1")
 TUNER = ("--scallop", "0.03", "--angle", "auto", "--min-spacing", "0.1")
+FALL_LINE = ("--pattern", "fall-line")
+QUALITY = ("--quality",)
 NOZZLEPATH_BEAD_WIDTH_MM = 0.45
 CENTRE_MM = (100.0, 100.0)
 COLUMNS = ("surface", "method", "interior_rms_mm", "interior_max_abs_mm", "interior_p99_abs_mm", "interior_mean_mm",
@@ -147,9 +152,11 @@ def compare_surface(path, args, prusa, work, rows, notes, log):
         log(row)
     variants = [("nozzlepath plan defaults", ())]
     variants += [(f"nozzlepath levers, angle {a:g}", (*LEVERS, "--angle", f"{a:g}")) for a in args.angles]
+    variants += [("nozzlepath fall-line defaults", FALL_LINE), ("nozzlepath plan --quality", QUALITY)]
     for method, extra in variants:
         g = os.path.join(work, f"{name}_np_{len(errors)}.gcode")
-        cmd = [sys.executable, "-m", "nozzlepath", "plan", path, "-o", g, "--quiet", *extra]
+        # --printer none: the bare toolpath, grid node (0, 0) at G-code (0, 0), as the simulation maps it
+        cmd = [sys.executable, "-m", "nozzlepath", "plan", path, "-o", g, "--quiet", "--printer", "none", *extra]
         params = SimulationParams(bead_width_mm=NOZZLEPATH_BEAD_WIDTH_MM)
         made_by = "nozzlepath plan SURFACE " + shlex.join(extra)
         row, err = measure(name, method, g, zmap, params, run_timed(cmd), made_by)

@@ -52,7 +52,7 @@ from .ordering import chain_nearest, low_travel
 from .planner import SHRINK_FLOOR, SHRINK_MARGIN, _circle_radius, _resolve, _runs, _Walker
 from .printed import printed_surface
 from .raster import perimeter_loops
-from .rounding import as_written
+from .rounding import snap
 from .streamlines import MIN_TURN_COS, evenly_spaced_streamlines
 from .toolpath import ExtrusionParams, Pass, PlanParams, Toolpath
 from .travel import approach, lift_off
@@ -151,7 +151,7 @@ def _march_polyline(fld, xs, ys, cum, lam_max, tol, step_min, out_x, out_y, out_
     h = fld.geo.h
     length = cum[-1]
     s = 0.0
-    x, y = xs[0], ys[0]
+    x, y = snap(xs[0]), snap(ys[0])
     z = nlfield.height(fld, x, y)
     out_x[0], out_y[0], out_z[0], out_brk[0] = x, y, z, False
     n = 1
@@ -177,6 +177,7 @@ def _march_polyline(fld, xs, ys, cum, lam_max, tol, step_min, out_x, out_y, out_
         while True:
             s1 = s + ds
             x1, y1 = _at(xs, ys, cum, s1)
+            x1, y1 = snap(x1), snap(y1)  # on the G-code's lattice: the line is checked as it will be written
             z1 = nlfield.height(fld, x1, y1)
             g, f = nlfield.line_dev(fld, x, y, z, x1, y1, z1, tol)
             dev = max(g, f)
@@ -398,16 +399,12 @@ def plan_top(surface, params: PlanParams | None = None, *, extrusion: ExtrusionP
     for line, k, kind in tqdm(todo, desc="plan", unit="path", file=sys.stderr,
                               disable=not (progress and sys.stderr.isatty())):
         free += [(r, k, kind) for r in _polyline_runs(fld, line, params, walker)]
-    # on the written lattice, each line re-checked, and runs shorter than a bead width dropped, as the raster's
-    runs = fixed + free
-    written = as_written(nls, [r[0] for r in runs], params.tol_mm, walker.step_min)
-    kept, short = [], []
-    for k, pts in written.runs:
-        (kept if np.hypot(*np.diff(pts[:, :2], axis=0).T).sum() >= params.width_mm else short).append((k, pts))
-    if not kept:
+    runs, short = [], []
+    for r in fixed + free:  # no run shorter than a bead is printed on its own, as the raster's
+        (runs if np.hypot(*np.diff(r[0][:, :2], axis=0).T).sum() >= params.width_mm else short).append(r)
+    if not runs:
         raise SurfaceError("no fall-line path or raster crosses the part: nothing to print")
-    n_fixed = sum(1 for k, _ in kept if k < len(fixed))
-    runs = [(pts, *runs[k][1:]) for k, pts in kept]
+    n_fixed = sum(1 for r in runs if r[2] == "perimeter")
     here = runs[n_fixed - 1][0][-1, :2] if n_fixed else np.array(zm.origin_mm)
     free = runs[n_fixed:]
     if free:
@@ -424,16 +421,15 @@ def plan_top(surface, params: PlanParams | None = None, *, extrusion: ExtrusionP
     safe_z = float(np.nanmax(nls.z_nl)) + params.clearance_mm
     beads = printed_surface(nls, [p.points for p in passes], params.width_mm, params.reach_tolerance_mm)
     travels = [approach(passes[0].points[0], safe_z)]
-    travels += [low_travel(nls, p.points[-1], q.points[0], params.clearance_mm, printed=beads)
-                for p, q in zip(passes[:-1], passes[1:], strict=True)]
+    travels += [low_travel(nls, p.points[-1], q.points[0], params.clearance_mm, z_weight=params.travel_z_weight,
+                           printed=beads) for p, q in zip(passes[:-1], passes[1:], strict=True)]
     travels.append(lift_off(passes[-1].points[-1], safe_z))
     return Toolpath(
         passes=tuple(passes), travels=tuple(travels), params=params, extrusion=extrusion,
-        origin_mm=zm.origin_mm, safe_z_mm=safe_z, max_gouge_mm=written.max_gouge_mm,
-        max_float_mm=written.max_float_mm, printable=bool(report.printable),
+        origin_mm=zm.origin_mm, safe_z_mm=safe_z, max_gouge_mm=float(walker.gouge),
+        max_float_mm=float(walker.float), printable=bool(report.printable),
         unreachable_fraction=float(report.unreachable_fraction), n_lines=len(streams) + len(rasters),
-        n_perimeters=len(loops), n_splits=int(walker.splits) + written.n_split,
-        n_breaks=int(walker.breaks) + written.n_broken, min_pick_spacing_mm=float(gap_min),
-        n_short_runs=len(short),
-        short_run_length_mm=float(sum(np.linalg.norm(np.diff(p, axis=0), axis=1).sum() for _, p in short)),
+        n_perimeters=len(loops), n_splits=int(walker.splits), n_breaks=int(walker.breaks),
+        min_pick_spacing_mm=float(gap_min), n_short_runs=len(short),
+        short_run_length_mm=float(sum(np.linalg.norm(np.diff(r[0], axis=0), axis=1).sum() for r in short)),
     )

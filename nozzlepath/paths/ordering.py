@@ -3,8 +3,8 @@
 * :func:`chain_nearest`: greedy nearest-end chaining with reversal: from where the nozzle is, the run
   whose nearer end (start or end) is closest comes next, reversed when its end is the nearer one.
 * :func:`low_travel`: the cheaper of two collision-free travels from NL-point a to NL-point b: the
-  horizontal one of :func:`nozzlepath.paths.travel.travel_between` (at the exact supremum of the
-  C-space along the XY segment plus the clearance) and a sloped one that follows the straight line
+  planner's own (:func:`nozzlepath.paths.travel.route_between`: straight at the exact supremum of the
+  C-space along the XY segment plus the clearance, or around the part) and a sloped one that follows the straight line
   a -> b raised by its exact gouge (``field.line_dev`` with no early stop, never under-reported) plus
   the clearance. Both clear the C-space (and the beads laid, where given) by the clearance everywhere;
   the sloped one saves the climb when a and b are at different heights on a concave or straight stretch.
@@ -17,7 +17,7 @@ import numpy as np
 
 from ..cspace import field as nlfield
 from ..cspace.nlsurface import NLSurface
-from .travel import travel_between
+from .travel import route_between
 
 
 def chain_nearest(starts_xy, ends_xy, from_xy) -> tuple[np.ndarray, np.ndarray]:
@@ -55,18 +55,25 @@ def chain_nearest(starts_xy, ends_xy, from_xy) -> tuple[np.ndarray, np.ndarray]:
     return order, rev
 
 
-def low_travel(nls: NLSurface, a_mm, b_mm, clearance_mm: float, *, printed: NLSurface | None = None) -> np.ndarray:
-    """(4, 3) polyline (mm): a, above a, above b, b; the lower of the horizontal and the sloped travel (module doc).
+def low_travel(nls: NLSurface, a_mm, b_mm, clearance_mm: float, *, z_weight: float = 0.0,
+               printed: NLSurface | None = None) -> np.ndarray:
+    """(m, 3) polyline (mm) a -> b: the cheaper of :func:`~nozzlepath.paths.travel.route_between`'s travel and the
+    sloped one (module docstring), by XY length plus ``z_weight`` times the Z travel, then by the Z travel.
 
     ``printed``: the NL-surface raised by the beads laid (:func:`nozzlepath.paths.printed.printed_surface`),
     cleared by both travels too.
     """
-    flat = travel_between(nls, a_mm, b_mm, clearance_mm, printed=printed)
+    route = route_between(nls, a_mm, b_mm, clearance_mm, z_weight=z_weight, printed=printed)
     (x0, y0, z0), (x1, y1, z1) = (tuple(float(c) for c in p) for p in (a_mm, b_mm))
     gouge = 0.0
     for surface in (nls, printed) if printed is not None else (nls,):
         gouge = max(gouge, nlfield.line_dev(nlfield.field(surface), x0, y0, z0, x1, y1, z1, 0.0)[0])
     lift = gouge + clearance_mm
-    if 2.0 * lift >= 2.0 * flat[1, 2] - z0 - z1:
-        return flat
-    return np.array([a_mm, (x0, y0, z0 + lift), (x1, y1, z1 + lift), b_mm], dtype=np.float64)
+    sloped = np.array([a_mm, (x0, y0, z0 + lift), (x1, y1, z1 + lift), b_mm], dtype=np.float64)
+
+    def cost(path):
+        d = np.diff(path, axis=0)
+        z = float(np.abs(d[:, 2]).sum())
+        return float(np.hypot(d[:, 0], d[:, 1]).sum()) + z_weight * z, z
+
+    return sloped if cost(sloped) < cost(route) else route

@@ -147,6 +147,25 @@ def params_from_args(args, printer) -> tuple[SliceParams, MachineParams]:
     return params, machine
 
 
+def self_check(text: str, zmap, nozzle, params: SliceParams, machine: MachineParams, *, quiet: bool) -> dict:
+    """The written file read back and simulated: collisions against the material laid before each move, over-fill
+    and the top surface's error (``simulate``'s keys; README, section slice)."""
+    from ..gcode.read import parse_gcode
+    from ..sim.collision import CollisionParams
+    from ..sim.simulate import SimulationParams, simulate
+
+    moves = parse_gcode(text, source="the sliced part")
+    sim = simulate(moves, zmap, SimulationParams(offset_mm=machine.offset_mm, z_offset_mm=machine.z_offset_mm,
+                                                 bead_width_mm=params.layers.width_mm),
+                   nozzle=nozzle, collision=CollisionParams(tol_mm=params.tol_mm, clearance_mm=0.5 * params.z_hop_mm),
+                   progress=not quiet)
+    c, top = sim.report["collisions"], sim.report["interior"]
+    return {"collisions": c["collisions"], "extruding_collisions": c["extruding_collisions"],
+            "travel_collisions": c["travel_collisions"], "worst": c["worst"], "tol_mm": c["tol_mm"],
+            "clearance_mm": c["clearance_mm"], "overfill_area_share": c["overfill"]["area_share"],
+            "top_interior": {k: top[k] for k in ("uncovered_share", "rms_mm", "p99_abs_mm", "max_abs_mm")}}
+
+
 def run(args) -> int:
     from ..gcode.write import render_gcode
     from ..paths.slice import report as slice_report
@@ -178,6 +197,8 @@ def run(args) -> int:
     report.update(travel_report(part.travels), printer=printer.name if printer else "none")
     if rendered.est_print_time_s is not None:
         report["est_print_time_s"] = rendered.est_print_time_s
+    if args.json:
+        report["self_check"] = self_check(rendered.text, zmap, nozzle, params, machine, quiet=args.quiet)
     require_finite_report(report, "--feed, --travel-feed, --retract, --z-hop")
     figure = None
     if args.plot:

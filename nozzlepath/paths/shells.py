@@ -98,7 +98,7 @@ def split_line(points_mm: np.ndarray, rule: BeadRule, sample_mm: float) -> list[
     a, b = p[:-1], p[1:]
     n_seg = np.maximum(1, np.ceil(np.hypot(*(b - a)[:, :2].T) / sample_mm).astype(np.int64))
     seg = np.repeat(np.arange(len(a)), n_seg + 1)
-    t = np.concatenate([np.linspace(0.0, 1.0, k + 1) for k in n_seg])
+    t = (np.arange(seg.size) - np.repeat(np.cumsum(n_seg + 1) - (n_seg + 1), n_seg + 1)) / n_seg[seg]
     xy = a[seg, :2] + t[:, None] * (b - a)[seg, :2]
     key = rule.key(xy[:, 0], xy[:, 1])
     same_seg = seg[1:] == seg[:-1]

@@ -13,6 +13,7 @@ runs by travels that clear everything printed before them:
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from dataclasses import dataclass, field
 
@@ -30,10 +31,11 @@ from .body import LayerPlan, Staircase, infill_area, layer_runs, perimeter_rings
 from .planner import plan
 from .runs import FEATURES, Run, polyline_mm
 from .shells import BeadRule, pick_schedule, shell_runs, shell_zmap
-from .toolpath import Pass, PlanParams
+from .toolpath import ExtrusionParams, Pass, PlanParams
 from .travel import approach, lift_off, travel_between
 
-TOP_PATTERNS = ("raster",)
+#: Patterns of the top shell: the planner's XY-parallel raster, or fall-line paths (:mod:`nozzlepath.paths.fall_line`).
+TOP_PATTERNS = ("fall-line", "raster")
 
 
 @dataclass(frozen=True)
@@ -195,7 +197,7 @@ def slice_part(zmap: ZMap, nozzle: Nozzle | None = None, params: SliceParams | N
 
     # The shells first as far as the C-space goes: an unprintable top is refused before any other work.
     nls = {j: nl_surface(shell_zmap(zmap, stair, j), nozzle) for j in range(n, 0, -1)}
-    shell_plans, printable, unreachable = {}, True, 0.0
+    shell_plans, spacing, printable, unreachable = {}, {}, True, 0.0
     cap = float(extrusion_spacing_mm(lp.width_mm, stair.skin_mm))
     for j in range(n, 0, -1):
         angle = params.shell_angle_deg(j)
@@ -204,7 +206,16 @@ def slice_part(zmap: ZMap, nozzle: Nozzle | None = None, params: SliceParams | N
                         pick_schedule_mm=pick_schedule(zmap, angle, lp.width_mm, lp.perimeters, cap),
                         allow_unprintable=params.allow_unprintable or j < n, clearance_mm=params.z_hop_mm,
                         reach_tol_mm=params.reach_tol_mm, perimeters=False)
-        tp = plan(nls[j], params=pp)
+        if j == n and params.top_pattern == "fall-line":
+            from .fall_line import plan_top
+
+            # Streamlines at most w - h apart (the beads' flat tops overlap): that gap is the strip each fills.
+            tp = plan_top(nls[j], dataclasses.replace(pp, pattern="fall-line", pick_schedule_mm=None),
+                          extrusion=ExtrusionParams(model="bead", bead_height_mm=stair.skin_mm))
+            spacing[j] = lp.width_mm - stair.skin_mm
+        else:
+            tp = plan(nls[j], params=pp)
+            spacing[j] = cap
         shell_plans[j] = [p.points for p in tp.passes]
         if j == n:
             printable, unreachable = tp.printable, tp.unreachable_fraction
@@ -231,7 +242,7 @@ def slice_part(zmap: ZMap, nozzle: Nozzle | None = None, params: SliceParams | N
         rule = BeadRule(zmap, stair, tops, j)
         feature = "top_skin" if j == n else "skin"
         runs = shell_runs(shell_plans[j], rings, nls[j], rule, fill, width_mm=lp.width_mm, tol_mm=params.tol_mm,
-                          spacing_mm=cap, feature=feature, start_xy=pos)
+                          spacing_mm=spacing[j], feature=feature, start_xy=pos)
         clamped += _count_clamped(runs, rule, stair)
         join.add_shell(runs, nls[j])
         if join.runs:

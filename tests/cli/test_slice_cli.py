@@ -13,7 +13,7 @@ from nozzlepath.surface.zmap import ZMap
 H = 0.2
 REPORT_KEYS = {"layers", "shells", "runs", "features", "extruded_length_mm", "travel_length_mm", "filament_mm",
                "moves", "retractions", "est_print_time_s", "printable", "unreachable_fraction", "clamped_segments",
-               "shell_bead_height_mm", "lifts", "z_travel_mm", "printer"}
+               "shell_bead_height_mm", "lifts", "z_travel_mm", "printer", "self_check"}
 
 
 def _dome():
@@ -36,6 +36,9 @@ def test_slice_writes_a_part_the_simulator_finds_on_the_design(tmp_path, surface
     assert REPORT_KEYS <= set(report)
     assert report["shells"] == 3 and report["layers"] >= 5 and report["printable"] is True
     assert report["printer"] == "generic-marlin"
+    check = report["self_check"]  # the file read back: every move against the material laid before it
+    assert check["collisions"] == 0 and check["worst"] is None and check["clearance_mm"] == pytest.approx(0.2)
+    assert check["top_interior"]["uncovered_share"] == 0.0
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "sliced" in capsys.readouterr().out
     text = out.read_text()

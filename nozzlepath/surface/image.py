@@ -12,6 +12,7 @@ GeoTIFF's ModelPixelScale (its units, usually metres, taken as mm: a 1:1000 mode
 
 from __future__ import annotations
 
+import io
 import os
 import warnings
 from dataclasses import dataclass
@@ -21,7 +22,7 @@ import numpy as np
 from ..checks import number, parse_pair
 from ..errors import ParameterError, SurfaceError, SurfaceWarning
 from ..fileio import read_input
-from .mesh import Placement, check_grid_size
+from .mesh import MAX_GRID_NODES, Placement, check_grid_size
 from .zmap import DEFAULT_SPACING_MM, ZMap, validate_spacing
 
 IMAGE_SUFFIXES = (".png", ".tif", ".tiff")
@@ -78,6 +79,13 @@ def _png_depth(data: bytes) -> tuple[int, int]:
     return data[24], data[25]
 
 
+def _check_pixels(ny: int, nx: int, name: str) -> None:
+    """SurfaceError before decoding an image whose grid would exceed ``MAX_GRID_NODES``."""
+    if ny * nx > MAX_GRID_NODES:
+        raise SurfaceError(f"{name}: {nx} x {ny} = {nx * ny:,} pixels, over the limit of {MAX_GRID_NODES:,} grid "
+                           f"nodes; downscale the image")
+
+
 def _from_channels(arr: np.ndarray, name: str) -> tuple[np.ndarray, np.ndarray | None]:
     """(grey or value array, alpha or None) of an (ny, nx[, c]) image; colour becomes luminance with a warning."""
     if arr.ndim == 2:
@@ -116,6 +124,7 @@ def read_image(path) -> RawImage:
             if not data.startswith(b"\x89PNG\r\n\x1a\n"):
                 raise SurfaceError(f"{path} is not a PNG image (no PNG signature)")
             depth, colour_type = _png_depth(data)
+            _check_pixels(int.from_bytes(data[20:24], "big"), int.from_bytes(data[16:20], "big"), path)
             if depth == 16 and colour_type != 0:
                 warnings.warn(f"{path}: a 16-bit colour or grey + alpha PNG is read at 8 bits per channel "
                               f"(Pillow); save 16-bit heights as grey PNG or TIFF", SurfaceWarning, stacklevel=3)
@@ -123,8 +132,9 @@ def read_image(path) -> RawImage:
         elif suffix in (".tif", ".tiff"):
             if data[:4] not in (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+"):
                 raise SurfaceError(f"{path} is not a TIFF image (no TIFF signature)")
-            with tifffile.TiffFile(path) as tif:
+            with tifffile.TiffFile(io.BytesIO(data)) as tif:
                 page = tif.pages[0]
+                _check_pixels(page.imagelength, page.imagewidth, path)
                 arr = page.asarray()
                 scale = page.tags.get("ModelPixelScaleTag")
                 nd = page.tags.get("GDAL_NODATA")
@@ -140,7 +150,7 @@ def read_image(path) -> RawImage:
             raise SurfaceError(f"an image file must be {', '.join(IMAGE_SUFFIXES)}, got {path}")
     except SurfaceError:
         raise
-    except Exception as exc:  # the image libraries raise anything on a broken file
+    except Exception as exc:  # the image libraries raise anything on a broken file (a short PNG: IndexError)
         raise SurfaceError(f"cannot read {path} as an image: {exc}") from None
     arr = np.asarray(arr)
     grey, alpha = _from_channels(arr, path)

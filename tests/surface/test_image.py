@@ -167,6 +167,10 @@ def test_bad_images(tmp_path):
     (tmp_path / "stl.tif").write_bytes(b"solid x\nendsolid x\n")
     with pytest.raises(SurfaceError, match="not a TIFF image"):
         load_surface(tmp_path / "stl.tif")
+    huge = b"\x89PNG\r\n\x1a\n" + struct.pack(">I", 13) + b"IHDR" + struct.pack(">IIBBBBB", 10000, 9000, 8, 0, 0, 0, 0)
+    (tmp_path / "huge.png").write_bytes(huge + b"\x00" * 4)
+    with pytest.raises(SurfaceError, match="10000 x 9000 = 90,000,000 pixels, over the limit of 50,000,000"):
+        load_surface(tmp_path / "huge.png")  # refused from the header, before decoding
     iio.imwrite(tmp_path / "g.png", np.zeros((3, 3), np.uint8))
     with pytest.raises(ParameterError, match=r"rotate_x_deg \(--rotate-x\) does not apply .*: it is for meshes"):
         load_surface(tmp_path / "g.png", rotate_x_deg=90)

@@ -72,7 +72,9 @@ def test_image_through_every_verb_as_through_zmap(tmp_path):
     g = (np.add.outer(np.arange(40), np.arange(50)) * 2).astype(np.uint8)
     iio.imwrite(tmp_path / "relief.png", g)
     flags = ["--size", "25,20", "--height", "1", "--base", "1.2", "--invert"]
-    assert main(["zmap", str(tmp_path / "relief.png"), "-o", str(tmp_path / "r.npz"), *flags]) == 0
+    assert main(["zmap", str(tmp_path / "relief.png"), "-o", str(tmp_path / "r.npz"), "--plot",
+                 str(tmp_path / "r.png"), *flags]) == 0
+    assert (tmp_path / "r.png").read_bytes().startswith(b"\x89PNG")
     assert main(["ito", str(tmp_path / "relief.png"), "-o", str(tmp_path / "a.npy"), *flags]) == 0
     assert main(["ito", str(tmp_path / "r.npz"), "-o", str(tmp_path / "b.npy")]) == 0
     assert (tmp_path / "a.npy").read_bytes() == (tmp_path / "b.npy").read_bytes()
@@ -111,6 +113,10 @@ PNG = iio.imwrite("<bytes>", np.zeros((4, 4), np.uint8), extension=".png")
     ("box.stl", binary_stl(BOX.triangles), ["--origin", "1,nan"], "must be finite"),
     ("box.stl", binary_stl(BOX.triangles), ["--rotate-x", "400"], r"rotate_x_deg must be in \[-360, 360\]"),
     ("box.stl", binary_stl(BOX.triangles), ["--spacing", "0"], "grid spacing"),
+    ("relief.png", PNG, ["--size", "10,20"], "the grid is square: use --size 10,10 or --pixel 2.5"),
+    ("relief.png", PNG, ["--rotate-x", "5"], r"rotate_x_deg \(--rotate-x\) does not apply"),
+    ("relief.png", PNG, ["--pixel", "-1"], "grid spacing"),
+    ("relief.tif", PNG, [], "not a TIFF image"),
 ])
 def test_bad_meshes_exit_2_no_file(tmp_path, capsys, name, content, extra, message):
     src = tmp_path / name

@@ -211,7 +211,7 @@ def hatch(area, spacing_mm: float, angle_deg: float) -> list[np.ndarray]:
     """
     if area.is_empty:
         return []
-    rot = affinity.rotate(area, -angle_deg, origin=(0.0, 0.0))
+    rot = shapely.make_valid(affinity.rotate(area, -angle_deg, origin=(0.0, 0.0)))
     x0, y0, x1, y1 = rot.bounds
     ys = np.arange(math.ceil(y0 / spacing_mm), math.floor(y1 / spacing_mm) + 1) * spacing_mm
     if ys.size == 0:
@@ -322,8 +322,8 @@ def layer_runs(k: int, z_mm: float, height_mm: float, area_k, above, plan: Layer
         if k < plan.bottom_layers or above is None:
             solid, sparse = inner, Polygon()
         else:
-            solid = inner.intersection(inner.difference(above).buffer(w))
-            sparse = inner.difference(solid)
+            solid = shapely.make_valid(inner.intersection(inner.difference(above).buffer(w)))
+            sparse = shapely.make_valid(inner.difference(solid))
         angle = 45.0 if k % 2 == 0 else 135.0
         for part, spacing, feature in ((solid, solid_s, "solid_infill"), (sparse, None, "infill")):
             if part.is_empty or part.area < _SLIVER * w * w:

@@ -269,3 +269,11 @@ def test_the_brute_force_check_catches_a_low_travel_and_a_sunk_bead():
     runs = part.runs[:j] + (sunk,) + part.runs[j + 1:]
     bad = ref.collisions(dataclasses.replace(part, runs=runs), zm, clearance_mm=0.2)
     assert ("extrude", j) in [(kind, i) for kind, i, _ in bad]
+
+
+def test_hatch_takes_an_invalid_polygon():
+    from shapely.geometry import Polygon
+
+    bow = Polygon([(0, 0), (2, 2), (2, 0), (0, 2)])  # self-crossing, as a difference of offsets can come out
+    segs = hatch(bow, 0.3, 45.0)
+    assert segs and all(bow.buffer(1e-9).contains(box(*np.min(s, 0), *np.max(s, 0)).centroid) for s in segs)

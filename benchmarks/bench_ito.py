@@ -16,6 +16,8 @@ import os
 import subprocess
 import sys
 
+from _machine import print_machine
+
 CASES = [(401, 0.1), (1001, 0.05), (2001, 0.02)]
 BLOCK = "20x16 mm block, 6 mm up"
 
@@ -69,6 +71,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--full", action="store_true", help="run grey_dilation on the full 2001 x 2001 map too")
     args = ap.parse_args(argv)
+    print_machine()
     print(f"{'map':>11} {'h mm':>5} {'nozzle':>18} | {'ours s':>7} {'cpu s':>6} {'MB':>5} | {'grey_dil s':>10} "
           f"{'cpu s':>7} {'MB':>5} | {'speed-up':>8}")
     for n, h in CASES:

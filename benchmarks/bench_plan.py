@@ -22,6 +22,7 @@ import sys
 import time
 
 import numpy as np
+from _machine import print_machine
 
 from nozzlepath import Nozzle, ZMap, nl_surface
 from nozzlepath.gcode.write import gcode_text
@@ -92,6 +93,7 @@ def main(argv=None) -> int:
     ap.add_argument("--skip-large", action="store_true", help="leave out the 2001x2001 map")
     ap.add_argument("--skip-fall-line", action="store_true", help="leave out the fall-line table")
     args = ap.parse_args(argv)
+    print_machine()
     cases = []
     for name in ("dome", "saddle", "wave", "peaks"):
         path = os.path.join(SHARED, f"{name}.npy")

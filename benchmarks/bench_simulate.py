@@ -25,6 +25,7 @@ if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
 import numpy as np  # noqa: E402
+from _machine import print_machine  # noqa: E402
 
 from nozzlepath.gcode.read import read_gcode  # noqa: E402
 from nozzlepath.paths.bead import bead_area_mm2  # noqa: E402
@@ -81,6 +82,7 @@ def main(argv=None) -> int:
     p.add_argument("--offset", default="0,0", help="G-code X,Y of grid node (0,0) for --gcode")
     p.add_argument("--z-offset", type=float, default=0.0, help="G-code Z of design height 0 for --gcode")
     args = p.parse_args(argv)
+    print_machine()
     zmap = load_zmap(SURFACE)
     params = SimulationParams(bead_width_mm=0.45)
     # Compile (or load from the numba cache) outside the timings.

@@ -19,6 +19,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
+from _machine import print_machine  # noqa: E402
+
 from nozzlepath.cspace.nlsurface import nl_surface  # noqa: E402
 from nozzlepath.cspace.nozzle import Nozzle  # noqa: E402
 from nozzlepath.surface.zmap import load_zmap  # noqa: E402
@@ -44,6 +46,7 @@ def main(argv=None) -> int:
                    default=[os.path.join(SHARED, f"{n}.npy") for n in ("dome", "wave", "saddle")])
     p.add_argument("--repeat", type=int, default=3)
     args = p.parse_args(argv)
+    print_machine()
     params = TuneParams()
     print(f"{'surface':<10} {'grid':>9} {'deriv ms':>9} {'geom/angle ms':>14} {'1st solve ms':>13} "
           f"{'re-solve ms':>12} {'tune auto s':>12}")

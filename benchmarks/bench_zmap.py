@@ -23,6 +23,8 @@ import subprocess
 import sys
 import tempfile
 
+from _machine import print_machine
+
 CASES = (0.05, 0.1)
 
 CHILD = r"""
@@ -102,6 +104,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rays", type=int, default=20_000, help="rays cast per spacing (a subsample of the nodes)")
     args = ap.parse_args()
+    print_machine()
     with tempfile.TemporaryDirectory() as tmp:
         stl = os.path.join(tmp, "terrain.stl")
         write_stl(stl)

@@ -49,7 +49,11 @@ def serialized(kernel):
 
 
 def describe() -> str:
-    """'workqueue, 2 threads' (the layer numba runs, or would pick now, and the kernels' thread count)."""
+    """'workqueue, 2 threads': the layer numba runs (or will start, and who chose it) and the kernels' threads."""
     choose_layer()
-    layer = _parallel._threading_layer or f"{numba.config.THREADING_LAYER} (not started)"
+    layer = _parallel._threading_layer
+    if layer is None:
+        chosen = numba.config.THREADING_LAYER
+        user = next((v for v in _USER_VARS if v in os.environ), None)
+        layer = f"{chosen} (from {user})" if user else chosen
     return f"{layer}, {numba.get_num_threads()} threads"

@@ -1,0 +1,66 @@
+"""CLI start-up and whole-command wall time: what a user waits for, process start to exit.
+
+Each command runs ``--repeat`` times as its own process (``python -m nozzlepath ...``) after one untimed run
+that loads the numba caches; the table gives the median wall time and the median CPU time (user + system) of
+the process. References in the same run: a bare interpreter and ``import numba`` alone.
+
+    python benchmarks/bench_cli.py [--repeat 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+from _machine import print_machine
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+DOME = os.path.join(ROOT, "examples", "dome.npy")
+
+
+def run_once(cmd, codes) -> tuple[float, float]:
+    """(wall s, CPU s) of one process running ``cmd``; raises if its exit code is not in ``codes``."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    out = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if out.returncode not in codes:
+        raise RuntimeError(f"{' '.join(cmd)} exited {out.returncode}: {out.stderr[-500:]}")
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=5, help="timed runs per command (median reported)")
+    args = ap.parse_args(argv)
+    print_machine()
+    py = [sys.executable]
+    cli = py + ["-m", "nozzlepath"]
+    with tempfile.TemporaryDirectory() as tmp:
+        cases = [
+            ("python -c pass (reference)", py + ["-c", "pass"], (0,)),
+            ("python -c 'import numba' (reference)", py + ["-c", "import numba"], (0,)),
+            ("nozzlepath --help", cli + ["--help"], (0,)),
+            ("nozzlepath check --help", cli + ["check", "--help"], (0,)),
+            ("nozzlepath check --tol -1 (argument error)", cli + ["check", DOME, "--tol", "-1"], (2,)),
+            ("nozzlepath check dome 401x401", cli + ["check", DOME], (0,)),
+            ("nozzlepath plan dome 401x401", cli + ["plan", DOME, "-o", os.path.join(tmp, "d.gcode"), "--quiet"],
+             (0,)),
+        ]
+        print(f"{'command':44} {'wall s':>7} {'cpu s':>7}   (median of {args.repeat} processes)")
+        for label, cmd, codes in cases:
+            run_once(cmd, codes)  # untimed: numba caches loaded (written if stale)
+            walls, cpus = zip(*(run_once(cmd, codes) for _ in range(args.repeat)), strict=True)
+            print(f"{label:44} {statistics.median(walls):7.3f} {statistics.median(cpus):7.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

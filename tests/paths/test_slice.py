@@ -272,8 +272,10 @@ def test_the_brute_force_check_catches_a_low_travel_and_a_sunk_bead():
 
 
 def test_hatch_takes_an_invalid_polygon():
-    from shapely.geometry import Polygon
+    import shapely
+    from shapely.geometry import Point, Polygon
 
     bow = Polygon([(0, 0), (2, 2), (2, 0), (0, 2)])  # self-crossing, as a difference of offsets can come out
     segs = hatch(bow, 0.3, 45.0)
-    assert segs and all(bow.buffer(1e-9).contains(box(*np.min(s, 0), *np.max(s, 0)).centroid) for s in segs)
+    inside = shapely.make_valid(bow).buffer(1e-9)  # the two triangles
+    assert len(segs) == 9 and all(inside.contains(Point(*(0.5 * (s[0] + s[1])))) for s in segs)

@@ -5,11 +5,23 @@ from __future__ import annotations
 import os
 import sys
 
+from ..checks import number
 from ..fileio import check_outputs, json_bytes, npy_bytes, png_bytes, write_outputs
 from ..gcode.read import read_gcode
+from ..sim.collision import CollisionParams
 from ..sim.simulate import DEFAULT_BEAD_WIDTH_MM, INTERIOR_MARGIN_MM, SimulationParams, simulate
-from .common import EXIT_OK, add_surface_args, parse_xy, require_finite_report, surface_from_args
+from .common import (
+    EXIT_OK,
+    add_nozzle_args,
+    add_surface_args,
+    nozzle_from_args,
+    parse_xy,
+    require_finite_report,
+    surface_from_args,
+)
 from .paths import require_suffix
+
+_C = CollisionParams()
 
 
 def add_parser(sub):
@@ -30,8 +42,16 @@ def add_parser(sub):
                    f"{DEFAULT_BEAD_WIDTH_MM})")
     p.add_argument("--bead-height", type=float, default=None, metavar="MM",
                    help="bead height for every move (default: from the extruded volume and the width)")
-    p.add_argument("--filament-diameter", type=float, default=1.75, metavar="MM",
-                   help="filament diameter that turns E into volume (default 1.75)")
+    add_nozzle_args(p)  # its --filament-diameter turns E into volume (default 1.75)
+    g = p.add_argument_group("collision check (every move against the material laid before it) and over-fill")
+    g.add_argument("--tol", type=float, default=_C.tol_mm, metavar="MM",
+                   help=f"penetration allowed to an extruding move or a vertical lift/descent (default {_C.tol_mm})")
+    g.add_argument("--clearance", type=float, default=_C.clearance_mm, metavar="MM",
+                   help=f"distance a travel keeps from the material (default {_C.clearance_mm}: it may graze the "
+                        f"layer it prints, not enter it)")
+    g.add_argument("--overfill-share", type=float, default=_C.overfill_share, metavar="SHARE",
+                   help=f"a node over-fills when the plastic its layers cannot hold exceeds this share of their "
+                        f"room (default {_C.overfill_share})")
     p.add_argument("--interior-margin", type=float, default=INTERIOR_MARGIN_MM, metavar="MM",
                    help=f"interior: nodes at least this far from the part's edge (default {INTERIOR_MARGIN_MM})")
     p.add_argument("--json", metavar="REPORT", help="write the metrics as JSON")
@@ -59,23 +79,40 @@ def _summary(report) -> str:
             f"p99 {m['p99_abs_mm']:.4f}, max {m['max_abs_mm']:.4f} mm, volume {m['volumetric_error_mm3']:.2f} mm^3, "
             f"scallop {m['scallop_mm']:.4f} mm, uncovered {100 * m['uncovered_share']:.2f} %"
         )
+    c = report["collisions"]
+    worst = c["worst"]
+    lines.append(f"collisions: {c['collisions']} moves ({c['extruding_collisions']} extruding, "
+                 f"{c['travel_collisions']} travel/vertical; tol {c['tol_mm']} mm, clearance {c['clearance_mm']} mm)"
+                 + ("" if worst is None else f"; worst: line {worst['line']} ({worst['kind']}), "
+                    f"{worst['penetration_mm']:.4f} mm into the material laid before it"))
+    o = c["overfill"]
+    if o["area_share"] is not None:
+        lines.append(f"over-fill: {100 * o['area_share']:.2f} % of the covered part holds more than "
+                     f"{100 * o['share_threshold']:.0f} % more plastic than its layers' room; worst "
+                     f"{o['worst_excess_mm']:.4f} mm of plastic per area, {100 * o['worst_share']:.0f} % "
+                     f"(line {o['worst_line']})")
     return "\n".join(lines)
 
 
 def run(args) -> int:
     offset = parse_xy(args.offset, "--offset")
+    nozzle = nozzle_from_args(args)
     params = SimulationParams(offset_mm=offset, z_offset_mm=args.z_offset, bead_width_mm=args.bead_width,
-                              bead_height_mm=args.bead_height, filament_diameter_mm=args.filament_diameter,
+                              bead_height_mm=args.bead_height, filament_diameter_mm=nozzle.filament_diameter_mm,
                               interior_margin_mm=args.interior_margin)
+    collision = CollisionParams(tol_mm=number("--tol", args.tol, low=0.0, high=1000.0),
+                                clearance_mm=number("--clearance", args.clearance, low=0.0, high=1000.0),
+                                overfill_share=number("--overfill-share", args.overfill_share, low=0.0, low_open=True,
+                                                      high=1000.0))
     require_suffix(args.json, ".json", "--json")
     require_suffix(args.plot, ".png", "--plot")
     require_suffix(args.heightmap, ".npy", "--heightmap")
-    inputs = {"GCODE": args.gcode, "--surface": args.surface}
+    inputs = {"GCODE": args.gcode, "--surface": args.surface, "--nozzle": args.nozzle}
     check_outputs(inputs, {"--json": args.json, "--plot": args.plot, "--heightmap": args.heightmap})
     zmap = surface_from_args(args)
     progress = not args.quiet and sys.stderr.isatty()
     moves = read_gcode(args.gcode, progress=progress)
-    result = simulate(moves, zmap, params, progress=progress)
+    result = simulate(moves, zmap, params, nozzle=nozzle, collision=collision, progress=progress)
     report = dict(result.report, gcode=os.fspath(args.gcode), surface=os.fspath(args.surface))
     require_finite_report(report, "--z-offset, --offset, --spacing")
     if report["part"]["rms_mm"] is None:

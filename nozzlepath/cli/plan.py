@@ -216,6 +216,8 @@ def run(args) -> int:
           f"E {r['e_total']:.3f} mm; max deviation {r['max_deviation_mm']:.4f} mm; "
           f"about {r['est_print_time_s']:.0f} s -> {args.output}")
     if not r["printable"]:
-        print(f"warning: the nozzle cannot reach {100 * r['unreachable_fraction']:.2f} % of the part "
+        from ..cspace.printability import percent_text
+
+        print(f"warning: the nozzle cannot reach {percent_text(r['unreachable_fraction'])} % of the part "
               "(planned on the NL-surface anyway: collision-free, but off the design there)", file=sys.stderr)
     return EXIT_OK

@@ -24,6 +24,34 @@ DEFAULT_TOL_MM = 0.01
 HALF_ANGLE_RESOLUTION_DEG = 0.05
 MIN_HALF_ANGLE_DEG = 0.5
 MAX_HALF_ANGLE_DEG = 89.5
+#: Thinnest wall (mm) around the aperture that a cone can have: a real cone is at least the aperture plus this
+#: wall in radius at its top, which bounds the narrowest half-angle suggested.
+MIN_WALL_MM = 0.2
+# Bisections on a block height or a diameter stop at this resolution (mm); on a block's scale at this ratio.
+LENGTH_RESOLUTION_MM = 0.05
+SCALE_RESOLUTION = 0.01
+PARTS = ("tip face", "cone", "shoulder", "block")
+
+
+def percent_text(fraction) -> str:
+    """``fraction`` (0..1) as a percentage with three significant digits, never a zero that is not one.
+
+    >>> percent_text(0.246), percent_text(6.25e-7), percent_text(1.0), percent_text(0.0)
+    ('24.6', '0.0000625', '100', '0')
+    """
+    p = 100.0 * float(fraction)
+    if p <= 0:
+        return "0"
+    return f"{p:.{max(0, 2 - math.floor(math.log10(p)))}f}"
+
+
+def min_real_half_angle_deg(nozzle: Nozzle) -> float:
+    """Narrowest half-angle (deg) of a cone that can exist: its top at least the aperture plus :data:`MIN_WALL_MM`
+    in radius (the tip face's radius and the cone's height as given)."""
+    rise = nozzle.aperture_mm / 2 + MIN_WALL_MM - nozzle.tip_radius_mm
+    if rise <= 0:
+        return MIN_HALF_ANGLE_DEG
+    return max(MIN_HALF_ANGLE_DEG, math.degrees(math.atan(rise / nozzle.cone_height_mm)))
 
 
 def validate_tol(tol_mm) -> float:
@@ -46,6 +74,9 @@ class PrintabilityReport:
     half_angle_deg: float
     max_printable_half_angle_deg: float | None
     no_cone_reason: str | None
+    unreachable_by_part_mm2: dict | None = None
+    max_gap_part: str | None = None
+    fixes: tuple = ()
 
     def to_dict(self) -> dict:
         return {
@@ -61,7 +92,18 @@ class PrintabilityReport:
             "half_angle_deg": self.half_angle_deg,
             "max_printable_half_angle_deg": self.max_printable_half_angle_deg,
             "no_cone_reason": self.no_cone_reason,
+            "unreachable_by_part_mm2": self.unreachable_by_part_mm2,
+            "max_gap_part": self.max_gap_part,
+            "fixes": [dict(f) for f in self.fixes],
         }
+
+    def _shares(self) -> str:
+        """', the block keeps the tip from 23.4 % of the part, the cone from 1.2 %' (largest first)."""
+        if not self.unreachable_by_part_mm2:
+            return ""
+        parts = sorted(((a, p) for p, a in self.unreachable_by_part_mm2.items() if a > 0), reverse=True)
+        listed = ", ".join(f"the {p} from {percent_text(a / self.part_area_mm2)} %" for a, p in parts)
+        return f"; {listed.replace(' from ', ' keeps the tip from ', 1)} of the part" if parts else ""
 
     def summary(self) -> str:
         """A short paragraph for people: the verdict, where and why, and the nozzle that would do."""
@@ -75,10 +117,11 @@ class PrintabilityReport:
             x, y = self.max_gap_xy_mm
             lines.append(
                 f"printable: no. The nozzle cannot reach {self.unreachable_area_mm2:.4g} mm^2 "
-                f"({100 * self.unreachable_fraction:.2f} % of the part) within tol {self.tol_mm:g} mm; the largest "
-                f"gap is {self.max_gap_mm:.3f} mm at (x, y) = ({x:.2f}, {y:.2f}) mm, where the {self.limiting_part} "
-                f"touches the surface first."
+                f"({percent_text(self.unreachable_fraction)} % of the part) within tol {self.tol_mm:g} mm"
+                + self._shares() + f"; the largest gap is {self.max_gap_mm:.3f} mm at (x, y) = ({x:.2f}, {y:.2f}) "
+                f"mm, where the {self.max_gap_part or self.limiting_part} touches the surface first."
             )
+            lines.extend(f["text"] for f in self.fixes)
         lines.append(f"Steepest slope of the surface: {self.max_slope_deg:.1f} deg.")
         if self.max_printable_half_angle_deg is not None:
             verb = "reaches" if self.printable else "would reach"
@@ -141,9 +184,22 @@ def max_printable_half_angle(zmap, nozzle: Nozzle, tol_mm: float, max_slope: flo
     """Largest half-angle (deg) printable with the nozzle's other parts unchanged, or (None, reason).
 
     Printability can only improve as the cone narrows (its envelope rises at every offset), so a
-    bisection between a printable and an unprintable angle brackets the answer.
+    bisection between a printable and an unprintable angle brackets the answer. Only cones that can
+    exist are suggested (:func:`min_real_half_angle_deg`); where only a narrower one would print, the
+    reason says so.
     """
-    lo = MIN_HALF_ANGLE_DEG
+    real = min_real_half_angle_deg(nozzle)
+    if real > MIN_HALF_ANGLE_DEG and not is_printable(zmap, nozzle.replace(half_angle_deg=real), tol_mm) \
+            and is_printable(zmap, nozzle.replace(half_angle_deg=MIN_HALF_ANGLE_DEG), tol_mm):
+        lo, hi = MIN_HALF_ANGLE_DEG, real
+        while hi - lo > HALF_ANGLE_RESOLUTION_DEG:
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if is_printable(zmap, nozzle.replace(half_angle_deg=mid), tol_mm) else (lo, mid)
+        top = nozzle.replace(half_angle_deg=lo).cone_radius_mm
+        return None, (f"no real cone can: it would take a half-angle of at most {lo:.1f} deg, a cone {top:.2f} mm "
+                      f"in radius at its {nozzle.cone_height_mm:g} mm top, narrower than the {nozzle.aperture_mm:g} "
+                      f"mm aperture plus a {MIN_WALL_MM:g} mm wall (at least {real:.1f} deg)")
+    lo = real
     if not is_printable(zmap, nozzle.replace(half_angle_deg=lo), tol_mm):
         probe = nozzle.replace(half_angle_deg=lo, body_diameter_mm=None, block_size_mm=None, block_height_mm=None)
         if nozzle.tip_diameter_mm > 0 and not is_printable(zmap, probe, tol_mm):
@@ -154,7 +210,7 @@ def max_printable_half_angle(zmap, nozzle: Nozzle, tol_mm: float, max_slope: flo
         elif is_printable(zmap, probe, tol_mm):
             reason = "the heater block or the shoulder touches the part before the tip reaches it"
         else:
-            reason = f"the surface is too steep (up to {max_slope:.1f} deg) for any cone down to {lo:g} deg"
+            reason = f"the surface is too steep (up to {max_slope:.1f} deg) for any cone down to {lo:.1f} deg"
         return None, reason
     # Bracket upward from the slope's hint in growing steps: very wide cones reach across the whole
     # map and make each ITO costly, so they are only tried when the narrower ones print.
@@ -170,6 +226,102 @@ def max_printable_half_angle(zmap, nozzle: Nozzle, tol_mm: float, max_slope: flo
         else:
             hi = mid
     return lo, None
+
+
+# Two C-space heights closer than this (mm) are one: the same sample under the same envelope.
+_SAME_MM = 1e-9
+
+
+def part_field(nls: NLSurface) -> np.ndarray:
+    """(ny, nx) int8: index into :data:`PARTS` of the nozzle part that sets z_NL at each node.
+
+    z_NL is the maximum over the parts of each part's own inverse offset, so a node belongs to the
+    block where the whole nozzle stands higher than the nozzle without its block, to the shoulder where
+    the round part stands higher than the cone alone, and to the tip face where the face alone is as
+    high as the cone.
+    """
+    from .nlsurface import nl_surface
+
+    zm, noz = nls.zmap, nls.nozzle
+    label = np.full(zm.shape, PARTS.index("cone"), dtype=np.int8)
+    z_all = nls.z_nl
+    round_only = noz.replace(block_size_mm=None, block_height_mm=None)
+    z_round = nl_surface(zm, round_only).z_nl if noz.has_block else z_all
+    if noz.has_block:
+        label[z_all > z_round + _SAME_MM] = PARTS.index("block")
+    cone_only = round_only.replace(body_diameter_mm=None)
+    z_cone = z_round
+    if noz.body_diameter_mm is not None:
+        z_cone = nl_surface(zm, cone_only).z_nl
+        label[(label == PARTS.index("cone")) & (z_round > z_cone + _SAME_MM)] = PARTS.index("shoulder")
+    if noz.tip_diameter_mm > 0:
+        z_face = nl_surface(zm, cone_only.replace(cone_height_mm=1e-6)).z_nl
+        label[(label == PARTS.index("cone")) & (z_cone <= z_face + _SAME_MM)] = PARTS.index("tip face")
+    return label
+
+
+def _count(zmap, nozzle: Nozzle, tol: float) -> int:
+    from .nlsurface import nl_surface
+
+    return int(_unreachable(nl_surface(zmap, nozzle), tol).sum())
+
+
+def _boundary(ok, good: float, bad: float, resolution: float) -> float:
+    """The value nearest ``bad`` (within ``resolution``) where the monotone ``ok`` holds; ``ok(good)`` holds."""
+    while abs(bad - good) > resolution:
+        mid = 0.5 * (good + bad)
+        good, bad = (mid, bad) if ok(mid) else (good, mid)
+    return good
+
+
+def part_fixes(nls: NLSurface, tol: float, shares: dict, max_slope: float) -> tuple:
+    """For each part that keeps the tip from some of the part, the change of that part alone that frees its share
+    (the unreachable area falls to what the other parts leave): ``({"part", "text", numbers...}, ...)``."""
+    zm, noz = nls.zmap, nls.nozzle
+    fixes = []
+    round_only = noz.replace(block_size_mm=None, block_height_mm=None)
+    if shares.get("block", 0) > 0:
+        target = _count(zm, round_only, tol)
+        bh, (w, d) = noz.block_height_mm, noz.block_size_mm
+        relief = float(np.nanmax(zm.z) - np.nanmin(zm.z))
+        height = _boundary(lambda v: _count(zm, noz.replace(block_height_mm=v), tol) <= target,
+                           bh + relief + tol, bh, LENGTH_RESOLUTION_MM)
+        fix = {"part": "block", "block_height_min_mm": round(height, 3), "block_size_max_mm": None}
+        scaled = lambda k: noz.replace(block_size_mm=(w * k, d * k))  # noqa: E731
+        # A block holds the nozzle: it is never narrower than the cone's top around the axis.
+        (ox, oy), r = noz.block_offset_mm, noz.cone_radius_mm
+        k_min = max(2 * (abs(ox) + r) / w, 2 * (abs(oy) + r) / d)
+        text = f"A block at least {height:.2f} mm above the tip (now {bh:g} mm)"
+        if k_min < 1 and _count(zm, scaled(k_min), tol) <= target:
+            k = _boundary(lambda v: _count(zm, scaled(v), tol) <= target, k_min, 1.0, SCALE_RESOLUTION)
+            fix["block_size_max_mm"] = [round(w * k, 3), round(d * k, 3)]
+            text += f", or no larger than {w * k:.1f} x {d * k:.1f} mm (now {w:g} x {d:g} mm, same centre)"
+        else:
+            text += " (no smaller block helps: it would have to be narrower than the cone's top)"
+        fix["text"] = text + ", would free the block's share."
+        fixes.append(fix)
+    if shares.get("shoulder", 0) > 0:
+        target = _count(zm, noz.replace(body_diameter_mm=None), tol)
+        top = 2 * noz.cone_radius_mm
+        body = _boundary(lambda v: _count(zm, noz.replace(body_diameter_mm=v), tol) <= target,
+                         top, noz.body_diameter_mm, LENGTH_RESOLUTION_MM)
+        fixes.append({"part": "shoulder", "body_diameter_max_mm": round(body, 3),
+                      "text": f"A shoulder no wider than {body:.2f} mm (body_diameter, now {noz.body_diameter_mm:g} "
+                              f"mm; the cone's top is {top:.2f} mm) would free the shoulder's share."})
+    if shares.get("tip face", 0) > 0:
+        target = _count(zm, noz.replace(tip_diameter_mm=0.0), tol)
+        tip = _boundary(lambda v: _count(zm, noz.replace(tip_diameter_mm=v), tol) <= target,
+                        0.0, noz.tip_diameter_mm, LENGTH_RESOLUTION_MM / 5)
+        fixes.append({"part": "tip face", "tip_diameter_max_mm": round(tip, 3),
+                      "text": f"A tip face of at most {tip:.2f} mm (now {noz.tip_diameter_mm:g} mm) would free the "
+                              f"tip face's share."})
+    if shares.get("cone", 0) > 0 and (shares.get("block", 0) > 0 or shares.get("shoulder", 0) > 0):
+        angle, reason = max_printable_half_angle(zm, round_only.replace(body_diameter_mm=None), tol, max_slope)
+        text = (f"With the block and shoulder out of the way, a cone half-angle of at most {angle:.1f} deg (now "
+                f"{noz.half_angle_deg:g}) reaches the rest." if angle is not None else
+                f"With the block and shoulder out of the way, still no cone reaches the rest ({reason}).")
+        fixes.append({"part": "cone", "half_angle_max_deg": angle, "text": text})
+    return tuple(fixes)
 
 
 def check_printability(nls: NLSurface, tol_mm: float = DEFAULT_TOL_MM, *, suggest_nozzle: bool = True):
@@ -192,6 +344,11 @@ def check_printability(nls: NLSurface, tol_mm: float = DEFAULT_TOL_MM, *, sugges
         angle, reason = None, "not searched"
     else:
         angle, reason = max_printable_half_angle(zm, nls.nozzle, tol, slope)
+    shares, fixes = None, ()
+    if not printable:
+        labels = part_field(nls)[bad]
+        shares = {name: float(np.count_nonzero(labels == k)) * zm.spacing_mm**2 for k, name in enumerate(PARTS)}
+        fixes = part_fixes(nls, tol, shares, slope)
     return PrintabilityReport(
         printable=printable,
         tol_mm=tol,
@@ -200,9 +357,12 @@ def check_printability(nls: NLSurface, tol_mm: float = DEFAULT_TOL_MM, *, sugges
         unreachable_fraction=area / part_area,
         max_gap_mm=max_gap,
         max_gap_xy_mm=(float(zm.x_mm[j]), float(zm.y_mm[i])),
-        limiting_part=None if printable else limiting_part(nls, i, j),
+        limiting_part=None if printable else max(PARTS, key=lambda name: shares[name]),
         max_slope_deg=slope,
         half_angle_deg=nls.nozzle.half_angle_deg,
         max_printable_half_angle_deg=angle,
         no_cone_reason=reason,
+        unreachable_by_part_mm2=shares,
+        max_gap_part=None if printable else limiting_part(nls, i, j),
+        fixes=fixes,
     )

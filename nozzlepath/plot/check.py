@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..cspace.printability import gap_field
+from ..cspace.printability import gap_field, percent_text
 from ..fileio import save_figure_atomic
 
 
@@ -37,7 +37,8 @@ def gap_figure(nls, report):
     if report.max_gap_xy_mm is not None and not report.printable:
         axes[2].plot(*report.max_gap_xy_mm, "c+", markersize=12, label=f"max gap {report.max_gap_mm:.3f} mm")
         axes[2].legend(loc="upper right", fontsize=8)
-    verdict = "printable" if report.printable else f"unprintable: {100 * report.unreachable_fraction:.2f} % unreachable"
+    share = percent_text(report.unreachable_fraction)
+    verdict = "printable" if report.printable else f"unprintable: {share} % unreachable"
     axes[2].set_title(f"gap G = z_NL - S (mm); {verdict}")
     for ax in axes:
         ax.set_xlabel("x (mm)")

@@ -135,8 +135,13 @@ def _check_content(path: str, data: bytes, kind: str) -> None:
         raise SurfaceError(f"{path} is not an STL file: neither binary STL (its {len(data)} bytes are not 84 + 50 "
                            f"per triangle) nor ASCII STL (which starts with 'solid')"
                            + (f"; it looks like {other}" if other else ""))
+    head = data.lstrip()[:8].split(maxsplit=1)
+    if kind == "off" and head and head[0].upper().endswith(b"OFF"):
+        return  # OFF, COFF, NOFF, STOFF ...
     if expected is not None and other != expected or expected is None and other is not None:
-        raise SurfaceError(f"{path} is not a {kind.upper()} file" + (f": it looks like {other}" if other else ""))
+        article = "an" if kind in ("obj", "off") else "a"
+        looks = f": it looks like {other}" if other else ""
+        raise SurfaceError(f"{path} is not {article} {kind.upper()} file{looks}")
 
 
 def read_mesh(path, *, units: str | None = None) -> np.ndarray:
@@ -176,7 +181,11 @@ def read_mesh(path, *, units: str | None = None) -> np.ndarray:
             file_units = _UNIT_NAMES.get(str(scene.metadata.get("units", "")).lower()) if kind == "3mf" else None
     except Exception as exc:  # trimesh's parsers raise anything on a broken file
         raise SurfaceError(f"cannot read {path} as {kind.upper()}: {exc}") from None
-    tri = _triangles(np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int64))
+    vertices, faces = np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int64)
+    if faces.size and (vertices.ndim != 2 or vertices.shape[1] != 3 or faces.ndim != 2 or faces.shape[1] != 3
+                       or faces.min() < 0 or faces.max() >= len(vertices)):
+        raise SurfaceError(f"{path}: its faces do not index its {len(vertices)} vertices as triangles")
+    tri = _triangles(vertices, faces)
     if tri.shape[0] == 0:
         raise SurfaceError(f"{path} holds no triangles: an empty mesh, or not really {kind.upper()}")
     if not np.isfinite(tri).all():

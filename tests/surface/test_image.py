@@ -8,8 +8,10 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 import tifffile
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from nozzlepath import ParameterError, SurfaceError, load_surface
+from nozzlepath import ParameterError, SurfaceError, ZMap, load_surface
 from nozzlepath.errors import SurfaceWarning
 
 
@@ -176,3 +178,23 @@ def test_bad_images(tmp_path):
         load_surface(tmp_path / "g.png", rotate_x_deg=90)
     with pytest.raises(ParameterError, match=r"spacing_mm \(--spacing\) does not apply"):
         load_surface(tmp_path / "g.png", spacing_mm=0.2)
+
+
+@settings(max_examples=60, deadline=None)
+@given(tiff=st.booleans(), cut=st.integers(8, 400), flip=st.integers(0, 400), byte=st.integers(0, 255))
+def test_damaged_images_are_a_surface_error_never_a_crash(tmp_path_factory, tiff, cut, flip, byte):
+    folder = tmp_path_factory.mktemp("img")
+    g = np.arange(64, dtype=np.uint8).reshape(8, 8)
+    path = folder / ("d.tif" if tiff else "d.png")
+    tifffile.imwrite(path, g) if tiff else iio.imwrite(path, g)
+    data = bytearray(path.read_bytes()[:cut])
+    if flip < len(data):
+        data[flip] = byte
+    path.write_bytes(bytes(data))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SurfaceWarning)
+        try:
+            z = load_surface(path)
+        except SurfaceError:
+            return
+    assert isinstance(z, ZMap)

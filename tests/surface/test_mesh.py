@@ -220,3 +220,22 @@ def test_prusaslicer_gallery_against_rays(name):
     tri = read_mesh(os.path.join(GALLERY, name))
     h = 0.37  # off every round number, so nodes fall generically on the scans' edges
     assert_same(envelope(tri, h), ray_envelope(tri, *nodes(tri, h)))
+
+
+HEADS = {"stl": [b"solid x\n", b" " * 80 + b"\x02\x00\x00\x00"], "obj": [b"v 0 0 0\nv 1 0 0\nf 1 2 ", b""],
+         "ply": [b"ply\nformat ascii 1.0\nelement vertex 3\n", b"ply\n"], "off": [b"OFF\n3 1 0\n", b"OFF\n"],
+         "3mf": [b"PK\x03\x04", b"PK\x03\x04\x14\x00"]}
+
+
+@settings(max_examples=60, deadline=None)
+@given(kind=st.sampled_from(sorted(HEADS)), which=st.integers(0, 1), tail=st.binary(max_size=300))
+def test_garbage_is_a_surface_error_never_a_crash(tmp_path_factory, kind, which, tail):
+    path = tmp_path_factory.mktemp("junk") / f"junk.{kind}"
+    path.write_bytes(HEADS[kind][which] + tail)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SurfaceWarning)
+        try:
+            z = load_surface(path, spacing_mm=0.5)
+        except SurfaceError:
+            return
+    assert isinstance(z, ZMap)

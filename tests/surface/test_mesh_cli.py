@@ -105,7 +105,7 @@ PNG = iio.imwrite("<bytes>", np.zeros((4, 4), np.uint8), extension=".png")
     ("picture.stl", PNG, [], "looks like a PNG image"),
     ("stl.3mf", binary_stl(BOX.triangles), [], "is not a 3MF file"),
     ("off.ply", BOX.export(file_type="off").encode(), [], "is not a PLY file: it looks like an OFF mesh"),
-    ("png.obj", PNG, [], "is not a OBJ file: it looks like a PNG image"),
+    ("png.obj", PNG, [], "is not an OBJ file: it looks like a PNG image"),
     ("broken.3mf", b"PK\x03\x04 broken zip", [], "cannot read .* as 3MF"),
     ("part.xyz", b"1 2 3\n", [], "must be one of .npy, .npz, .stl"),
     ("box.stl", binary_stl(BOX.triangles), ["--height", "2"], r"height_mm \(--height\) does not apply"),

@@ -327,38 +327,58 @@ def search_segment(pyr, offs, shapes, ai, aj, bi, bj, best, kp):
     return best
 
 
+# Levels 1.._BAND_LEVELS are filled band by band (2^_BAND_LEVELS rows of samples each) in one parallel launch; the
+# levels above hold 1/4^_BAND_LEVELS of the cells and are filled after it on one thread. One launch instead of one
+# per level: a launch costs a thread wake-up, milliseconds on a busy machine, and the top levels have too few
+# rows to split.
+_BAND_LEVELS = 4
+
+
+@numba.njit(cache=True)
+def _fill_level_rows(s, pyr, offs, shapes, lev, r0, r1):
+    """Rows [r0, r1) of pyramid level ``lev`` >= 1 from level ``lev - 1``."""
+    pny, pnx = shapes[lev - 1, 0], shapes[lev - 1, 1]
+    cnx = shapes[lev, 1]
+    for ci in range(r0, r1):
+        for cj in range(cnx):
+            k = offs[lev] + ci * cnx + cj
+            for m in range(5):
+                best = -np.inf
+                for pi in range(2 * ci, min(2 * ci + 2, pny)):
+                    for pj in range(2 * cj, min(2 * cj + 2, pnx)):
+                        v = pyr[0, pi * pnx + pj]
+                        if lev > 1 or m == 0:
+                            v = pyr[m, offs[lev - 1] + pi * pnx + pj]
+                        elif m == 1:
+                            v -= s * pj
+                        elif m == 2:
+                            v += s * pj
+                        elif m == 3:
+                            v -= s * pi
+                        else:
+                            v += s * pi
+                        best = max(best, v)
+                pyr[m, k] = best
+
+
 @serialized
 @numba.njit(cache=True, parallel=True)
 def _fill_pyramids(z, s, pyr, offs, shapes):
     """Fill the pyramids. The tilted ones (rows 1-4) bound blocks only, so their level 0 is left unset."""
     ny, nx = z.shape
-    for i in numba.prange(ny):
-        for j in range(nx):
-            v = z[i, j]
-            pyr[0, i * nx + j] = v if v == v else -np.inf
-    for lev in range(1, shapes.shape[0]):
-        pny, pnx = shapes[lev - 1, 0], shapes[lev - 1, 1]
-        cny, cnx = shapes[lev, 0], shapes[lev, 1]
-        for ci in numba.prange(cny):
-            for cj in range(cnx):
-                k = offs[lev] + ci * cnx + cj
-                for m in range(5):
-                    best = -np.inf
-                    for pi in range(2 * ci, min(2 * ci + 2, pny)):
-                        for pj in range(2 * cj, min(2 * cj + 2, pnx)):
-                            v = pyr[0, pi * pnx + pj]
-                            if lev > 1 or m == 0:
-                                v = pyr[m, offs[lev - 1] + pi * pnx + pj]
-                            elif m == 1:
-                                v -= s * pj
-                            elif m == 2:
-                                v += s * pj
-                            elif m == 3:
-                                v -= s * pi
-                            else:
-                                v += s * pi
-                            best = max(best, v)
-                    pyr[m, k] = best
+    top = shapes.shape[0] - 1
+    band = min(_BAND_LEVELS, top)
+    rows = 1 << band
+    for b in numba.prange((ny + rows - 1) // rows):  # a level-l row needs only its band's 2^l sample rows
+        for i in range(b * rows, min((b + 1) * rows, ny)):
+            for j in range(nx):
+                v = z[i, j]
+                pyr[0, i * nx + j] = v if v == v else -np.inf
+        for lev in range(1, band + 1):
+            size = rows >> lev
+            _fill_level_rows(s, pyr, offs, shapes, lev, b * size, min((b + 1) * size, shapes[lev, 0]))
+    for lev in range(band + 1, top + 1):
+        _fill_level_rows(s, pyr, offs, shapes, lev, 0, shapes[lev, 0])
 
 
 @serialized

@@ -27,7 +27,7 @@ def add_surface_args(p: argparse.ArgumentParser, flag: str | None = None) -> Non
         p.add_argument(flag, dest="surface", required=True, help=_SURFACE_HELP)
     g = p.add_argument_group("surface input (README: inputs)")
     g.add_argument("--spacing", type=float, metavar="MM",
-                   help="grid spacing in mm: of a .npy (default 0.1; overrides an .npz's own) or a mesh's Z-map")
+                   help="grid spacing in mm of a .npy or a mesh's Z-map (default 0.1; overrides an .npz's own)")
     g.add_argument("--origin", metavar="X,Y", help="place grid node (0, 0) at X,Y mm (default: the input's own)")
     g.add_argument("--center", action="store_true", help="centre the part's bounding box on X,Y = 0,0")
     g.add_argument("--units", choices=("um", "mm", "cm", "m", "inch", "ft"),

@@ -18,8 +18,8 @@ def add_parser(sub):
         "zmap",
         help="turn a mesh (STL, 3MF, OBJ, PLY, OFF) or a height image (PNG, TIFF) into a Z-map",
         description="Write the Z-map every verb reads: a mesh's exact top envelope on a regular grid (NaN where "
-        "no triangle lies over a node), or an image's pixels as heights. Every verb accepts INPUT directly with "
-        "the same flags and gets the same Z-map.",
+        "no triangle lies over a node), or an image's pixels as heights. Every verb accepts the input directly "
+        "with the same flags and gets the same Z-map.",
     )
     add_surface_args(p)
     p.add_argument("-o", "--output", required=True, metavar="OUT.npz", help="output .npz (keys z, spacing, origin)")

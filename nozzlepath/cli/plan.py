@@ -25,6 +25,7 @@ from .printer_args import (
     printer_from_args,
     printer_inputs,
     travel_report,
+    travel_z_weight,
 )
 
 _P, _M = PlanParams(), MachineParams()
@@ -158,6 +159,7 @@ def _params(args):
         allow_unprintable=args.allow_unprintable, reach_tol_mm=args.reach_tol,
         clearance_mm=args.clearance if args.clearance is not None else clearance_default_mm(
             printer_from_args(args), _P.clearance_mm),
+        travel_z_weight=travel_z_weight(printer_from_args(args), args.travel_feed),
         perimeters=not args.no_perimeters,
     )
     extrusion = ExtrusionParams(model=model, flow=args.flow, bead_height_mm=bead_height)

@@ -37,6 +37,15 @@ def clearance_default_mm(printer: PrinterProfile | None, plain_mm: float) -> flo
     return plain_mm if printer is None else printer.z_hop_mm
 
 
+def travel_z_weight(printer: PrinterProfile | None, travel_feed_mm_min: float) -> float:
+    """XY travel speed over Z speed on ``printer`` (the cost of 1 mm of Z in mm of XY); 0 without a printer."""
+    if printer is None:
+        return 0.0
+    lim = printer.limits
+    xy = min(travel_feed_mm_min / 60.0, lim.max_velocity_mm_s, lim.max_feed_mm_s[0], lim.max_feed_mm_s[1])
+    return xy / lim.max_feed_mm_s[2]
+
+
 def machine_for_printer(machine, printer: PrinterProfile | None, *, retract_given: bool, offset_given: bool,
                         toolpath=None):
     """``machine`` with the printer's retraction (unless given) and, with a toolpath, the part centred on its bed."""

@@ -16,6 +16,7 @@ Units: mm, s (feeds in the G-code are mm/min).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from dataclasses import dataclass
@@ -88,9 +89,12 @@ class MotionEstimate:
 class _Move:
     """One move as Klipper's toolhead.Move holds it (velocities squared, distances, accelerations)."""
 
-    __slots__ = ("kin", "d", "r", "er", "accel", "cruise2", "delta2", "mcr_delta2", "start2", "mcr_start2")
+    __slots__ = ("kin", "d", "r", "er", "accel", "cruise2", "delta2", "mcr_delta2", "start2", "mcr_start2", "jd",
+                 "ecv")
 
     def __init__(self, d3, de, speed, lim: MotionLimits, mcr_accel):
+        self.jd = lim.junction_deviation_mm
+        self.ecv = lim.extruder_corner_velocity_mm_s
         move_d = math.sqrt(d3[0] * d3[0] + d3[1] * d3[1] + d3[2] * d3[2])
         accel = lim.accel_mm_s2
         if move_d < 1e-9:  # extrude-only
@@ -131,12 +135,12 @@ class _Move:
         self.delta2 = 2.0 * self.d * self.accel
         self.mcr_delta2 = min(self.mcr_delta2, self.delta2)
 
-    def junction(self, prev: _Move, lim: MotionLimits, jd):
+    def junction(self, prev: _Move):
         """Klipper's Move.calc_junction: the largest start speed squared after ``prev``."""
         if not self.kin or not prev.kin:
             return
         diff_r = self.er - prev.er
-        ea2 = (lim.extruder_corner_velocity_mm_s / abs(diff_r)) ** 2 if diff_r else self.cruise2
+        ea2 = (self.ecv / abs(diff_r)) ** 2 if diff_r else self.cruise2
         start2 = min(self.cruise2, prev.cruise2, prev.start2 + prev.delta2, ea2)
         a, b = self.r, prev.r
         cos_theta = -(a[0] * b[0] + a[1] * b[1] + a[2] * b[2])
@@ -146,7 +150,7 @@ class _Move:
         if one_minus > 0.0 and cos_d2 > 0.0:
             r_jd = sin_d2 / one_minus
             quarter_tan = 0.25 * sin_d2 / cos_d2
-            start2 = min(start2, r_jd * jd * self.accel, r_jd * jd * prev.accel,
+            start2 = min(start2, r_jd * self.jd * self.accel, r_jd * prev.jd * prev.accel,
                          self.delta2 * quarter_tan, prev.delta2 * quarter_tan)
         self.start2 = start2
         self.mcr_start2 = min(start2, prev.mcr_start2 + prev.mcr_delta2)
@@ -192,16 +196,16 @@ def _trapezoid_time(d, accel, start2, cruise2, end2) -> float:
     return accel_d / (0.5 * (v0 + vc)) + (d - accel_d - decel_d) / vc + decel_d / (0.5 * (v1 + vc))
 
 
-def estimate_moves(moves: Moves, limits: MotionLimits, *, stop_before=(), no_time=()) -> np.ndarray:
+def estimate_moves(moves: Moves, limits: MotionLimits, *, stop_before=(), no_time=(), changes=()) -> np.ndarray:
     """(n,) time (s) of each move under ``limits`` (Klipper's planner over the whole file).
 
     ``stop_before``: row indices where the look-ahead restarts from standstill (after a dwell,
-    a heating wait, homing); ``no_time``: rows that take no time (homing moves).
+    a heating wait, homing); ``no_time``: rows that take no time (homing moves); ``changes``:
+    (row index, MotionLimits) from which on other limits hold (the file's ``M204``).
     """
     n = len(moves)
     out = np.zeros(n)
-    mcr_accel = limits.accel_mm_s2 * (1.0 - limits.minimum_cruise_ratio)
-    jd = limits.junction_deviation_mm
+    pending = sorted(changes, key=lambda c: c[0])
     d_all = (moves.end_mm - moves.start_mm).tolist()
     de_all = moves.e_mm.tolist()
     feed = moves.feed_mm_min.tolist()
@@ -213,12 +217,14 @@ def estimate_moves(moves: Moves, limits: MotionLimits, *, stop_before=(), no_tim
             if queue:
                 _flush(queue, out, first)
             queue = []
+        while pending and pending[0][0] <= i:
+            limits = pending.pop(0)[1]
         if i in skip:
             continue
         speed = feed[i] / 60.0 if feed[i] > 0 else DEFAULT_SPEED_MM_S
-        m = _Move(d_all[i], de_all[i], speed, limits, mcr_accel)
+        m = _Move(d_all[i], de_all[i], speed, limits, limits.accel_mm_s2 * (1.0 - limits.minimum_cruise_ratio))
         if queue:
-            m.junction(queue[-1], limits, jd)
+            m.junction(queue[-1])
         else:
             first = i
         queue.append(m)
@@ -240,6 +246,37 @@ def _dwell_s(code: str) -> float:
     return 0.0
 
 
+def _words(raw: str) -> dict:
+    """{NAME: float} of a command's KEY=value (Klipper) or letter-number (M204 S500) words; bad numbers skipped."""
+    out = {}
+    for word in raw.split(";", 1)[0].split()[1:]:
+        key, value = word.split("=", 1) if "=" in word else (word[:1], word[1:])
+        try:
+            out[key.upper()] = float(value)
+        except ValueError:
+            continue
+    return out
+
+
+def _limits_command(raw: str, limits: MotionLimits) -> MotionLimits:
+    """``limits`` after an ``M204`` (S, or the smaller of P and T, as Klipper takes it) or ``SET_VELOCITY_LIMIT``."""
+    w = {k: v for k, v in _words(raw).items() if math.isfinite(v) and v >= 0}
+    change = {}
+    if raw.lstrip().upper().startswith("SET_VELOCITY_LIMIT"):
+        for key, field in (("VELOCITY", "max_velocity_mm_s"), ("ACCEL", "accel_mm_s2"),
+                           ("SQUARE_CORNER_VELOCITY", "square_corner_velocity_mm_s"),
+                           ("MINIMUM_CRUISE_RATIO", "minimum_cruise_ratio")):
+            if key in w and (w[key] > 0 or key in ("SQUARE_CORNER_VELOCITY", "MINIMUM_CRUISE_RATIO")):
+                change[field] = w[key]
+        if change.get("minimum_cruise_ratio", 0.0) >= 1.0:
+            change.pop("minimum_cruise_ratio")
+    elif w.get("S", 0) > 0:
+        change["accel_mm_s2"] = w["S"]
+    elif w.get("P", 0) > 0 and w.get("T", 0) > 0:
+        change["accel_mm_s2"] = min(w["P"], w["T"])
+    return dataclasses.replace(limits, **change) if change else limits
+
+
 def _command(raw: str) -> str:
     """'G4', 'M109', ... of a G-code line (leading zeros and a line number dropped); '' for anything else."""
     m = _COMMAND.match(raw.split(";", 1)[0].strip().upper())
@@ -247,11 +284,20 @@ def _command(raw: str) -> str:
 
 
 def estimate_gcode(text: str, limits: MotionLimits, *, source: str = "<string>") -> MotionEstimate:
-    """Print time of G-code ``text`` under ``limits``: every move, plus dwells; no homing or heating."""
+    """Print time of G-code ``text`` under ``limits``: every move, plus dwells; no homing or heating.
+
+    ``M204`` and ``SET_VELOCITY_LIMIT`` in the file change the limits from their line on, as in Klipper.
+    """
+    first_limits = limits
     moves = parse_gcode(text, source=source)
-    stop_lines, home_lines, dwells = [], [], []
+    stop_lines, home_lines, dwells, change_lines = [], [], [], []
     for k, raw in enumerate(text.splitlines(), start=1):
         head = _command(raw)
+        if head == "M204" or raw.lstrip().upper().startswith("SET_VELOCITY_LIMIT"):
+            new = _limits_command(raw, limits)
+            if new is not limits:
+                change_lines.append((k, new))
+                limits = new
         if head in _STOP_CODES:
             stop_lines.append(k)
             if head == "G28":
@@ -261,7 +307,9 @@ def estimate_gcode(text: str, limits: MotionLimits, *, source: str = "<string>")
     row_line = moves.line
     stop_rows = np.searchsorted(row_line, np.asarray(stop_lines, dtype=np.int64), side="right")
     no_time = np.nonzero(np.isin(row_line, np.asarray(home_lines, dtype=np.int64)))[0]
-    t = estimate_moves(moves, limits, stop_before=stop_rows.tolist(), no_time=no_time.tolist())
+    changes = [(int(np.searchsorted(row_line, k, side="right")), lim) for k, lim in change_lines]
+    t = estimate_moves(moves, first_limits, stop_before=stop_rows.tolist(), no_time=no_time.tolist(),
+                       changes=changes)
     return MotionEstimate(move_time_s=t, line=row_line.copy(), dwell_s=float(sum(d for _, d in dwells)),
                           dwell_lines=tuple(dwells))
 

@@ -41,7 +41,7 @@ from .bead import bead_height_mm, max_bead_area_mm2
 from .extrusion import extruder_positions, filament_per_mm
 from .raster import RasterFrame, pass_segments, perimeter_loops, raster_frame
 from .toolpath import ExtrusionParams, Pass, PlanParams, Toolpath
-from .travel import approach, lift_off, travel_between
+from .travel import approach, lift_off, route_between
 
 # Shortest step (grid spacings) the line check shortens to before it calls a line a jump.
 MIN_STEP_CELLS = 0.25
@@ -343,7 +343,8 @@ def plan(surface, nozzle: Nozzle | None = None, params: PlanParams | None = None
     safe_z = float(np.nanmax(nls.z_nl)) + params.clearance_mm
     travels = [approach(passes[0].points[0], safe_z)]
     for p, q in zip(passes[:-1], passes[1:], strict=True):
-        travels.append(travel_between(nls, p.points[-1], q.points[0], params.clearance_mm))
+        travels.append(route_between(nls, p.points[-1], q.points[0], params.clearance_mm,
+                                     z_weight=params.travel_z_weight))
     travels.append(lift_off(passes[-1].points[-1], safe_z))
     return Toolpath(
         passes=tuple(passes), travels=tuple(travels), params=params, extrusion=extrusion,

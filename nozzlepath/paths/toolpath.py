@@ -82,6 +82,10 @@ class PlanParams:
     perimeters : bool
         Print the part's boundary loops first, so every reachable point of the part lies within
         w/2 of an extruding line (pass ends alone leave the edges between them uncovered).
+    travel_z_weight : float
+        Cost of 1 mm of Z travel in mm of XY travel (>= 0; a printer's XY speed over its Z speed):
+        a travel goes around the part instead of over it where that is cheaper
+        (:func:`nozzlepath.paths.travel.route_between`). 0: always straight over.
     """
 
     width_mm: float = 0.45
@@ -94,6 +98,7 @@ class PlanParams:
     clearance_mm: float = 1.0
     reach_tol_mm: float | None = None
     perimeters: bool = True
+    travel_z_weight: float = 0.0
 
     def __post_init__(self):
         s = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
@@ -106,6 +111,7 @@ class PlanParams:
         s("pick_schedule_mm", _schedule(self.pick_schedule_mm))
         s("allow_unprintable", _flag("allow_unprintable", self.allow_unprintable))
         s("perimeters", _flag("perimeters", self.perimeters))
+        s("travel_z_weight", number("travel_z_weight", self.travel_z_weight, low=0.0))
         s("clearance_mm", number("clearance_mm", self.clearance_mm, low=0.0))
         if self.reach_tol_mm is not None:
             s("reach_tol_mm", number("reach_tol_mm", self.reach_tol_mm, low=0.0, low_open=True))

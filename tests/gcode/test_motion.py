@@ -184,3 +184,14 @@ def test_within_one_percent_of_klippers_planner(tmp_path):
         pytest.skip("Klipper did not run (its venv needs cffi, greenlet, jinja2, pyserial from the package index)")
     ours = estimate_gcode(f.read_text(), ours_lim).total_s
     assert abs(ours - (total - start)) <= 0.01 * (total - start), (ours, total - start)
+
+
+def test_the_files_own_acceleration_commands_hold_from_their_line_on():
+    lim = MotionLimits(accel_mm_s2=3000, minimum_cruise_ratio=0.0, **FAST)
+    slow = MotionLimits(accel_mm_s2=500, minimum_cruise_ratio=0.0, **FAST)
+    ref = _time(["G1 X100 F6000"], slow)
+    for command in ("M204 S500", "M204 P800 T500", "SET_VELOCITY_LIMIT ACCEL=500"):
+        assert math.isclose(_time([command, "G1 X100 F6000"], lim), ref, rel_tol=1e-12), command
+    assert math.isclose(_time(["M204 P800", "G1 X100 F6000"], lim), _time(["G1 X100 F6000"], lim))  # Klipper: needs T
+    both = _time(["G1 X100 F6000", "M204 S500", "G1 X0"], lim)
+    assert math.isclose(both, _time(["G1 X100 F6000"], lim) + ref, rel_tol=1e-12)

@@ -84,6 +84,7 @@ def one(name, h):
         "max_gap_mm": round(report.max_gap_mm, 3), "max_slope_deg": round(report.max_slope_deg, 1),
         "max_printable_half_angle_deg": (None if report.max_printable_half_angle_deg is None
                                          else round(report.max_printable_half_angle_deg, 1)),
+        "no_cone_reason": report.no_cone_reason or "",
         "check_s": round(t_check, 2),
     }
 

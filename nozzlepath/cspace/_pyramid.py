@@ -179,23 +179,35 @@ def search_point(pyr, offs, shapes, qi, qj, best, kp, stack, bounds):
     return best
 
 
+# Row combs of search_grid: 32 per thread on 2 cores, 4 on 16 (a fixed count: numba.get_num_threads() in a kernel
+# stops numba caching it).
+_COMBS = 64
+
+
 @serialized
 @numba.njit(cache=True, parallel=True)
 def search_grid(pyr, offs, shapes, kp, certified):
-    """The ITO on the grid: a node's own height where ``certified`` proves nothing beats it, else the search."""
+    """The ITO on the grid: a node's own height where ``certified`` proves nothing beats it, else the search.
+
+    The nodes left to search cluster (steep flanks, the block's side), and numba hands each thread one contiguous
+    range of the loop, so the loop runs over _COMBS combs of rows (comb c: rows c, c + _COMBS, ...): every
+    thread's share samples the whole map (peaks with a block: 26 % of the searched nodes in the upper half).
+    """
     ny = shapes[0, 0]
     nx = shapes[0, 1]
     out = np.empty((ny, nx), np.float64)
     t0 = _t_lower(0.0, 0.0, 0.0, 0.0, kp)
-    for i in numba.prange(ny):
+    n_combs = min(ny, _COMBS)
+    for c in numba.prange(n_combs):
         stack = np.empty((3, STACK_SIZE), np.int64)
         bounds = np.empty(STACK_SIZE, np.float64)
-        for j in range(nx):
-            own = pyr[0, i * nx + j] - t0
-            if certified[i, j]:
-                out[i, j] = own
-            else:
-                out[i, j] = search_point(pyr, offs, shapes, float(i), float(j), own, kp, stack, bounds)
+        for i in range(c, ny, n_combs):
+            for j in range(nx):
+                own = pyr[0, i * nx + j] - t0
+                if certified[i, j]:
+                    out[i, j] = own
+                else:
+                    out[i, j] = search_point(pyr, offs, shapes, float(i), float(j), own, kp, stack, bounds)
     return out
 
 

@@ -1,1 +1,1 @@
-python experiments/compare_planar.py ../shared/surfaces/dome.npy ../shared/surfaces/wave.npy ../shared/surfaces/saddle.npy
+python experiments/compare_planar.py examples/dome.npy examples/wave.npy examples/saddle.npy

@@ -195,8 +195,18 @@ def read_mesh(path, *, units: str | None = None) -> np.ndarray:
     scale = UNITS_MM[units or file_units or "mm"]
     if scale != 1.0:
         tri *= scale
-    check_mesh(tri, path)
+    check_mesh(tri, path, scale)
     return tri
+
+
+def _unit_hint(size_mm: np.ndarray, scale: float) -> str:
+    """The ``--units`` that would make a part of this size (read at ``scale`` mm per unit) 1 .. MAX_PART_MM mm."""
+    fits = []
+    for name, mm in UNITS_MM.items():
+        s = size_mm / scale * mm
+        if mm != scale and 1.0 <= s.max() <= MAX_PART_MM:
+            fits.append(f"--units {name} makes it {s[0]:.4g} x {s[1]:.4g} x {s[2]:.4g} mm")
+    return "; ".join(fits) if fits else "no unit makes it printer-sized: is it scaled?"
 
 
 def _triangles(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -215,16 +225,19 @@ def _any_area(tri: np.ndarray, chunk: int = 65536) -> bool:
     return False
 
 
-def check_mesh(tri: np.ndarray, name: str) -> None:
-    """SurfaceError for all-degenerate or oversized meshes; SurfaceWarning for open edges."""
+def check_mesh(tri: np.ndarray, name: str, scale: float = 1.0) -> None:
+    """SurfaceError for all-degenerate or oversized meshes; SurfaceWarning for open edges.
+
+    ``scale``: the mm per file unit the triangles were read at, for the message on an oversized part.
+    """
     if not _any_area(tri):
         raise SurfaceError(f"{name}: all {len(tri)} triangles are degenerate (zero area): no surface")
     lo, hi = _bounds(tri)
     size = hi - lo
     if size.max() > MAX_PART_MM:
         raise SurfaceError(f"{name}: the part measures {size[0]:.6g} x {size[1]:.6g} x {size[2]:.6g} mm, larger "
-                           f"than any printer ({MAX_PART_MM:g} mm): the file is probably in other units (um?) or "
-                           f"scaled; say its unit with --units (um, mm, cm, m, inch, ft)")
+                           f"than any printer ({MAX_PART_MM:g} mm): the file is probably in other units: "
+                           f"{_unit_hint(size, scale)}")
     n_open = open_edge_count(tri)
     if n_open:
         warnings.warn(f"{name}: the mesh has {n_open} open edges (not watertight); its top envelope is still "

@@ -100,7 +100,11 @@ PNG = iio.imwrite("<bytes>", np.zeros((4, 4), np.uint8), extension=".png")
     ("nan.stl", binary_stl(np.where(np.arange(3)[None, :, None] == 1, np.nan, BOX.triangles)), [], "NaN or infinite"),
     ("flat.stl", binary_stl([[[0, 0, 0], [1, 1, 1], [2, 2, 2]]] * 4), [], "all 4 triangles are degenerate"),
     ("tiny.stl", binary_stl(BOX.triangles * 0.005), [], r"no area at spacing 0.1 mm .* 0.025 mm would work"),
-    ("huge.stl", binary_stl(BOX.triangles * 300), [], "3000 x 2400 x 900 mm, larger than any printer"),
+    ("huge.stl", binary_stl(BOX.triangles * 300), [], "3000 x 2400 x 900 mm, larger than any printer .* "
+     "--units um makes it 3 x 2.4 x 0.9 mm\n"),
+    ("box.stl", binary_stl(BOX.triangles), ["--units", "m"],
+     r"10000 x 8000 x 3000 mm, larger than any printer \(2000 mm\): the file is probably in other units: "
+     "--units mm makes it 10 x 8 x 3 mm; --units cm"),
     ("big.stl", binary_stl(BOX.triangles * 190), ["--spacing", "0.01"], "over the limit of 50,000,000"),
     ("picture.stl", PNG, [], "looks like a PNG image"),
     ("stl.3mf", binary_stl(BOX.triangles), [], "is not a 3MF file"),

@@ -30,8 +30,9 @@ _UNIT_NAMES = {"micron": "um", "millimeter": "mm", "millimeters": "mm", "centime
 MAX_PART_MM = 2000.0  # larger than any printer: a part this big was read in the wrong units
 # Largest grid a surface may make: 50 M nodes, 400 MB of float64 heights (the C-space needs a few times that).
 MAX_GRID_NODES = 50_000_000
-# Nodes within this many cells of the bounding box's far edge are taken on it (rounding of x0 + j*h).
-EDGE_SLACK_CELLS = 1e-9
+# A last node within this many cells beyond the bounding box's far edge is put on it: the rounding of x0 + j*h
+# and of a float32 STL's coordinates (about 1e-7 of their size) must not drop the part's edge row or column.
+EDGE_SLACK_CELLS = 1e-3
 
 # First bytes of files that are something else, to say what a misnamed file really is.
 _MAGIC = ((b"\x89PNG", "a PNG image"), (b"II*\x00", "a TIFF image"), (b"MM\x00*", "a TIFF image"),

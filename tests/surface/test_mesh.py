@@ -25,7 +25,7 @@ def data(name):
 def nodes(tri, h):
     """The grid's node coordinates as the docs define them: x_min + j*h, the last one no further than x_max."""
     lo, hi = tri[..., :2].reshape(-1, 2).min(axis=0), tri[..., :2].reshape(-1, 2).max(axis=0)
-    n = np.floor((hi - lo) / h + 1e-9).astype(int) + 1
+    n = np.floor((hi - lo) / h + 1e-3).astype(int) + 1
     xs, ys = lo[0] + h * np.arange(n[0]), lo[1] + h * np.arange(n[1])
     return np.minimum(xs, hi[0]), np.minimum(ys, hi[1])
 
@@ -173,11 +173,12 @@ def test_round_trip_with_the_stl_writer(tmp_path, origin):
 
 def test_round_trip_float32_at_0_1_mm(tmp_path, shared):
     """At 0.1 mm the STL's float32 vertices are off the float64 nodes by ~1e-8 mm: heights within float32 rounding."""
-    zm = ZMap(shared("dome")[::5, ::5], 0.5)
+    zm = ZMap(shared("dome")[::4, ::4], 0.1, (3.7, -1.3))
     write_zmap_stl(tmp_path / "d.stl", zm, base_mm=1.0)
-    back = load_surface(tmp_path / "d.stl", spacing_mm=0.5, keep_z=True)
-    assert back.shape == zm.shape
-    assert np.nanmax(np.abs(back.z - zm.z)) < 1e-5
+    back = load_surface(tmp_path / "d.stl", spacing_mm=0.1, keep_z=True)
+    assert back.shape == zm.shape and np.allclose(back.origin_mm, zm.origin_mm, atol=1e-6)
+    assert np.isfinite(back.z).all()  # the edge nodes too, though the float32 edges miss them by ~1e-7 mm
+    assert np.max(np.abs(back.z - zm.z)) < 1e-5
 
 
 def test_placement_origin_center_keep_z():

@@ -38,6 +38,7 @@ import numpy as np
 
 from ..errors import GCodeError, ParameterError
 from ..fileio import write_text_atomic
+from ..paths.rounding import on_lattice
 from ..paths.toolpath import MachineParams
 from ..tolerances import ZROUND_SLACK
 from .motion import axis_limited_feed_mm_min, estimate_gcode, format_dhms
@@ -84,8 +85,8 @@ class _Writer:
     def __init__(self, toolpath, machine: MachineParams, printer: PrinterProfile | None = None):
         self.m = machine
         self.printer = printer
-        self.dx = machine.offset_mm[0] - toolpath.origin_mm[0]
-        self.dy = machine.offset_mm[1] - toolpath.origin_mm[1]
+        # On the 0.001 mm lattice, so points the planner put on it are written as planned (paths.rounding).
+        self.dx, self.dy = (float(on_lattice(machine.offset_mm[k] - toolpath.origin_mm[k])) for k in (0, 1))
         self.lines: list = []
         self.feed = None
         self.e_written = 0.0  # rounded absolute E last sent

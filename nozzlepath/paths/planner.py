@@ -39,7 +39,10 @@ from ..surface.zmap import ZMap
 from ..tolerances import LENGTH_EPS_MM, PICK_SNAP_MM
 from .bead import bead_height_mm, max_bead_area_mm2
 from .extrusion import extruder_positions, filament_per_mm
+from .pick import fill_lines, need_intervals, point_need_mm
+from .printed import printed_surface
 from .raster import RasterFrame, pass_segments, perimeter_loops, raster_frame
+from .rounding import snap
 from .toolpath import ExtrusionParams, Pass, PlanParams, Toolpath
 from .travel import approach, lift_off, route_between
 
@@ -135,35 +138,89 @@ def line_deviation(nls: NLSurface, p0_mm, p1_mm, *, stop_mm: float = 0.0) -> tup
 
 
 @numba.njit(cache=True)
-def _march(fld, u_start, length, v, dirn, lam_max, tol, width, step_min, out_s, out_z, out_brk):
+def _reached(fld, far, u, v, width):
+    """Whether the nozzle reaches the design at frame point (u, v) and both pick probes (v +- w/2).
+
+    ``far`` (ny, nx) bool: nodes where the NL-surface stands above the design by more than the reach
+    tolerance; a point is reached unless a node of its cell is far.
+    """
+    geo = fld.geo
+    ny, nx = far.shape
+    for dv in (0.0, 0.5 * width, -0.5 * width):
+        x, y = nlfield.frame_xy(fld, u, v + dv)
+        i = min(max(int(math.floor((y - geo.y0) / geo.h)), 0), ny - 2)
+        j = min(max(int(math.floor((x - geo.x0) / geo.h)), 0), nx - 2)
+        if far[i, j] or far[i + 1, j] or far[i, j + 1] or far[i + 1, j + 1]:
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _march(fld, u_start, length, v, dirn, lam_max, tol, width, step_min, far, out_s, out_x, out_y, out_z,
+           out_brk, out_c, out_ok):
     """Walk one segment with the step rule and the line check; returns counts and extremes.
 
-    Fills ``out_s`` (distance along the feed from the start), ``out_z`` (NL height) and ``out_brk``
-    (True: the line from this point to the next is a jump, not printed). Returns
-    (n_points, min cos(alpha_p), n_splits, n_breaks, max gouge, max float) of the printed lines.
+    Work stays bounded where the C-space jumps densely (a steep dome's rim with ``allow_unprintable``):
+    after a jump, and wherever the nozzle does not reach the design, a step is at most twice the one
+    before (not the full rule's step, shrunk again at every point), and where two
+    jumps are closer than the width w the next w/2 is left out unchecked (a run there would be
+    shorter than a bead; such runs are not printed anyway).
+
+    Fills ``out_s`` (distance along the feed from the start), ``out_x``, ``out_y`` (the NL-point's XY
+    on the G-code's lattice, :mod:`nozzlepath.paths.rounding`: lines are checked as they will be
+    written), ``out_z`` (NL height), ``out_brk``
+    (True: the line from this point to the next is a jump, not printed), ``out_c`` (cos(alpha_p) at
+    the point) and ``out_ok`` (the nozzle reaches the design there and at both pick probes:
+    :func:`_reached`). Returns (n_points, min cos(alpha_p), n_splits, n_breaks, max gouge, max float)
+    of the printed lines.
     """
     s = 0.0
     x, y = nlfield.frame_xy(fld, u_start, v)
+    x, y = snap(x), snap(y)
     z = nlfield.height(fld, x, y)
     out_s[0] = 0.0
+    out_x[0] = x
+    out_y[0] = y
     out_z[0] = z
     out_brk[0] = False
+    out_c[0] = 1.0
+    out_ok[0] = True
     n = 1
     cmin = 1.0
     splits = 0
     breaks = 0
     gmax = 0.0
     fmax = 0.0
+    run = 0.0  # length of the run since the last jump
+    cap = np.inf  # after a jump, steps grow from the shortest again, doubling
+    skip = False
     while length - s > LENGTH_EPS_MM:
+        if skip:  # jumps closer than w: whatever lies between is shorter than a bead and is not printed
+            ds = min(0.5 * width, length - s)
+            s1 = s + ds
+            x1, y1 = nlfield.frame_xy(fld, u_start + dirn * s1, v)
+            x1, y1 = snap(x1), snap(y1)
+            z1 = nlfield.height(fld, x1, y1)
+            out_brk[n - 1] = True
+            breaks += 1
+            skip, run, cap = False, 0.0, 2.0 * step_min
+            out_s[n], out_x[n], out_y[n], out_z[n], out_brk[n] = s1, x1, y1, z1, False
+            out_c[n], out_ok[n] = out_c[n - 1], out_ok[n - 1]
+            n += 1
+            s, x, y, z = s1, x1, y1, z1
+            continue
         lam, _, af, ap = _rule(fld, u_start + dirn * s, v, dirn, length - s, lam_max, tol, width)
         cmin = min(cmin, math.cos(ap))
-        ds = max(lam * math.cos(af), step_min)
+        out_c[n - 1] = math.cos(ap)
+        out_ok[n - 1] = _reached(fld, far, u_start + dirn * s, v, width)
+        ds = max(min(lam * math.cos(af), cap), step_min)
         if length - (s + ds) < step_min:
             ds = length - s
         broken = False
         while True:
             s1 = s + ds
             x1, y1 = nlfield.frame_xy(fld, u_start + dirn * s1, v)
+            x1, y1 = snap(x1), snap(y1)
             z1 = nlfield.height(fld, x1, y1)
             g, f = nlfield.line_dev(fld, x, y, z, x1, y1, z1, tol)
             dev = max(g, f)
@@ -177,12 +234,15 @@ def _march(fld, u_start, length, v, dirn, lam_max, tol, width, step_min, out_s, 
         out_brk[n - 1] = broken
         if broken:
             breaks += 1
+            skip = run < width
+            run, cap = 0.0, 2.0 * step_min
         else:
             gmax = max(gmax, g)
             fmax = max(fmax, f)
-        out_s[n] = s1
-        out_z[n] = z1
-        out_brk[n] = False
+            run += ds
+            cap = 2.0 * (cap if out_ok[n - 1] else ds)  # off the design (rough C-space): grow from this step
+        out_s[n], out_x[n], out_y[n], out_z[n], out_brk[n] = s1, x1, y1, z1, False
+        out_c[n], out_ok[n] = out_c[n - 1], out_ok[n - 1]
         n += 1
         s, x, y, z = s1, x1, y1, z1
     return n, cmin, splits, breaks, gmax, fmax
@@ -222,23 +282,31 @@ class _Walker:
     def __init__(self, nls: NLSurface, params: PlanParams):
         self.nls, self.p = nls, params
         self.step_min = MIN_STEP_CELLS * nls.zmap.spacing_mm
+        with np.errstate(invalid="ignore"):
+            self.far = np.ascontiguousarray(nls.z_nl - nls.zmap.z > params.reach_tolerance_mm)
         self.splits = self.breaks = 0
         self.gouge = self.float = 0.0
 
     def walk(self, fld, start: float, length: float, v: float, dirn: float):
         """NL-points (n, 3) of one line piece, its jump flags (n,) and min cos(alpha_p)."""
+        pts, brk, _, c, _ = self.walk_needs(fld, start, length, v, dirn)
+        return pts, brk, float(c[:-1].min()) if len(c) > 1 else 1.0
+
+    def walk_needs(self, fld, start: float, length: float, v: float, dirn: float):
+        """As :meth:`walk`, with each point's u (mm), cos(alpha_p) and whether the nozzle reaches the design there.
+
+        Returns (points (n, 3), jump flags (n,), u (n,), cos(alpha_p) (n,), reached (n,) bool).
+        """
         cap = int(math.ceil(length / self.step_min)) + 3
-        out_s, out_z, out_brk = np.empty(cap), np.empty(cap), np.zeros(cap, np.bool_)
+        out_s, out_x, out_y, out_z = np.empty(cap), np.empty(cap), np.empty(cap), np.empty(cap)
+        out_brk, out_c, out_ok = np.zeros(cap, np.bool_), np.empty(cap), np.zeros(cap, np.bool_)
         p = self.p
-        n, cmin, ns, nb, g, f = _march(fld, start, length, v, dirn, p.lambda_max_mm, p.tol_mm, p.width_mm,
-                                       self.step_min, out_s, out_z, out_brk)
+        n, _, ns, nb, g, f = _march(fld, start, length, v, dirn, p.lambda_max_mm, p.tol_mm, p.width_mm,
+                                    self.step_min, self.far, out_s, out_x, out_y, out_z, out_brk, out_c, out_ok)
         self.splits, self.breaks = self.splits + ns, self.breaks + nb
         self.gouge, self.float = max(self.gouge, g), max(self.float, f)
-        geo = fld.geo
-        u = start + dirn * out_s[:n]
-        x = geo.ox + u * geo.cos - v * geo.sin
-        y = geo.oy + u * geo.sin + v * geo.cos
-        return np.column_stack((x, y, out_z[:n])), out_brk[:n], cmin
+        pts = np.column_stack((out_x[:n], out_y[:n], out_z[:n]))
+        return pts, out_brk[:n], start + dirn * out_s[:n], out_c[:n], out_ok[:n]
 
     def perimeter(self, loop: np.ndarray) -> list[np.ndarray]:
         """Runs of NL-points along one boundary loop (each straight edge walked with the step rule)."""
@@ -309,26 +377,49 @@ def plan(surface, nozzle: Nozzle | None = None, params: PlanParams | None = None
 
     min_dv = math.inf
     v, line = 0.0, 0
+    half_angle = nls.nozzle.half_angle_deg
+    prev = None  # (v, need intervals, backwards) of the last main line, for the fill lines after it
+    n_fill = 0
     bar = tqdm(total=round(v_max, 3), unit="mm", desc="plan", file=sys.stderr,
                disable=not (progress and sys.stderr.isatty()))
     while True:
         segs = pass_segments(nls, frame, v)
         backwards = params.pattern == "zigzag" and line % 2 == 1
-        cmin = 1.0
+        main_need, intervals, line_runs = math.inf, [], []
         for a, b in (reversed(segs) if backwards else segs):
             start, dirn = (b, -1.0) if backwards else (a, 1.0)
-            pts, brk, c = walker.walk(fld, start, b - a, v, dirn)
-            cmin = min(cmin, c)
-            runs += [(r, v, line, "raster") for r in _runs(pts, brk)]
+            pts, brk, u, c, ok = walker.walk_needs(fld, start, b - a, v, dirn)
+            need = point_need_mm(c, params.width_mm, half_angle)
+            if ok.any():
+                main_need = min(main_need, float(need[ok].min()))
+            intervals.append(need_intervals(u, np.where(ok, np.inf, need)))  # reached: the main spacing holds
+            line_runs += [(r, v, line, "raster") for r in _runs(pts, brk)]
+        if prev is not None:
+            fills = fill_lines(np.concatenate(prev[1] + intervals), v - prev[0], params.width_mm)
+            for frac, u0, u1 in fills:
+                vf = prev[0] + frac * (v - prev[0])
+                min_dv = min(min_dv, vf - prev[0] if frac <= 0.5 else v - vf)
+                pieces = [(max(a, u0), min(b, u1)) for a, b in pass_segments(nls, frame, vf)]
+                for a, b in (reversed(pieces) if prev[2] else pieces):
+                    if b - a >= params.width_mm:
+                        n_fill += 1
+                        pts, brk, _ = walker.walk(fld, b if prev[2] else a, b - a, vf, -1.0 if prev[2] else 1.0)
+                        runs += [(r, vf, line - 1, "raster") for r in _runs(pts, brk)]
+        runs += line_runs
+        prev = (v, intervals, backwards)
         line += 1
         if v >= v_max - LENGTH_EPS_MM:
             break
-        dv = min(params.width_mm * cmin, params.pick_cap_mm(v))
+        dv = min(main_need if math.isfinite(main_need) else params.width_mm, params.pick_cap_mm(v))
         v_next = v + dv if v + dv < v_max - PICK_SNAP_MM else v_max
         min_dv = min(min_dv, v_next - v)
         bar.update(round(v_next, 3) - round(v, 3))
         v = v_next
     bar.close()
+    kept, short = [], []
+    for r in runs:  # no run shorter than a bead is printed on its own
+        (kept if np.hypot(*np.diff(r[0][:, :2], axis=0).T).sum() >= params.width_mm else short).append(r)
+    runs = kept
     if not runs:
         raise SurfaceError("no pass crosses the part: nothing to print")
 
@@ -341,10 +432,11 @@ def plan(surface, nozzle: Nozzle | None = None, params: PlanParams | None = None
         passes.append(Pass(r, ev, float(pv), int(pl), kind, width_mm=params.width_mm, height_mm=height))
         e = float(ev[-1])
     safe_z = float(np.nanmax(nls.z_nl)) + params.clearance_mm
+    beads = printed_surface(nls, [p.points for p in passes], params.width_mm, params.reach_tolerance_mm)
     travels = [approach(passes[0].points[0], safe_z)]
     for p, q in zip(passes[:-1], passes[1:], strict=True):
         travels.append(route_between(nls, p.points[-1], q.points[0], params.clearance_mm,
-                                     z_weight=params.travel_z_weight))
+                                     z_weight=params.travel_z_weight, printed=beads))
     travels.append(lift_off(passes[-1].points[-1], safe_z))
     return Toolpath(
         passes=tuple(passes), travels=tuple(travels), params=params, extrusion=extrusion,
@@ -353,4 +445,6 @@ def plan(surface, nozzle: Nozzle | None = None, params: PlanParams | None = None
         unreachable_fraction=float(report.unreachable_fraction), n_lines=line, n_perimeters=len(loops),
         n_splits=int(walker.splits), n_breaks=int(walker.breaks),
         min_pick_spacing_mm=float(min_dv) if math.isfinite(min_dv) else 0.0,
+        n_fill_lines=n_fill, n_short_runs=len(short),
+        short_run_length_mm=float(sum(np.linalg.norm(np.diff(r[0], axis=0), axis=1).sum() for r in short)),
     )

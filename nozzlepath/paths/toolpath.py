@@ -282,6 +282,9 @@ class Toolpath:
     n_splits: int
     n_breaks: int
     min_pick_spacing_mm: float
+    n_fill_lines: int = 0
+    n_short_runs: int = 0
+    short_run_length_mm: float = 0.0
 
     @property
     def n_passes(self) -> int:
@@ -332,6 +335,9 @@ class Toolpath:
             "max_gouge_mm": self.max_gouge_mm,
             "max_float_mm": self.max_float_mm,
             "min_pick_spacing_mm": self.min_pick_spacing_mm,
+            "n_fill_lines": self.n_fill_lines,
+            "n_short_runs": self.n_short_runs,
+            "short_run_length_mm": self.short_run_length_mm,
             "est_print_time_s": self.est_print_time_s(machine),
             "printable": self.printable,
             "unreachable_fraction": self.unreachable_fraction,

@@ -13,15 +13,20 @@ import numpy as np
 from ..cspace.nlsurface import NLSurface
 
 
-def safe_height_mm(nls: NLSurface, a_mm, b_mm, clearance_mm: float) -> float:
-    """Height (mm) at which the straight XY move a -> b clears the C-space (and both ends) by ``clearance_mm``."""
-    top = nls.max_along(float(a_mm[0]), float(a_mm[1]), float(b_mm[0]), float(b_mm[1]))
-    return float(np.nanmax([top, a_mm[2], b_mm[2]])) + clearance_mm
+def safe_height_mm(nls: NLSurface, a_mm, b_mm, clearance_mm: float, *, printed: NLSurface | None = None) -> float:
+    """Height (mm) at which the straight XY move a -> b clears the C-space (and both ends) by ``clearance_mm``.
+
+    ``printed``: the NL-surface of the design raised by the beads laid above it
+    (:func:`nozzlepath.paths.printed.printed_surface`), cleared too.
+    """
+    xy = (float(a_mm[0]), float(a_mm[1]), float(b_mm[0]), float(b_mm[1]))
+    tops = [nls.max_along(*xy)] + ([printed.max_along(*xy)] if printed is not None else [])
+    return float(np.nanmax([*tops, a_mm[2], b_mm[2]])) + clearance_mm
 
 
-def travel_between(nls: NLSurface, a_mm, b_mm, clearance_mm: float) -> np.ndarray:
+def travel_between(nls: NLSurface, a_mm, b_mm, clearance_mm: float, *, printed: NLSurface | None = None) -> np.ndarray:
     """(4, 3) polyline (mm): a, above a, above b, b at the safe height of :func:`safe_height_mm`."""
-    z = safe_height_mm(nls, a_mm, b_mm, clearance_mm)
+    z = safe_height_mm(nls, a_mm, b_mm, clearance_mm, printed=printed)
     return np.array([a_mm, (a_mm[0], a_mm[1], z), (b_mm[0], b_mm[1], z), b_mm], dtype=np.float64)
 
 
@@ -33,6 +38,7 @@ def approach(first_mm, safe_z_mm: float) -> np.ndarray:
 def lift_off(last_mm, safe_z_mm: float) -> np.ndarray:
     """(2, 3): from the last NL-point up to the safe height."""
     return np.array([last_mm, (last_mm[0], last_mm[1], safe_z_mm)], dtype=np.float64)
+
 
 #: How far (mm) outside the Z-map's extent the travels around the part go.
 AROUND_MARGIN_MM = 2.0

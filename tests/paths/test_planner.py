@@ -19,6 +19,7 @@ from nozzlepath.paths.planner import (
     raster_frame,
     step_rule,
 )
+from nozzlepath.paths.rounding import LATTICE_MM
 from nozzlepath.paths.toolpath import ExtrusionParams, PlanParams
 
 H = 0.1
@@ -100,8 +101,8 @@ def test_plane_tilted_in_feed_direction_steps_lambda_along_the_slope():
     m = 0.5
     zm = ZMap(1.0 + m * x, H)
     tp = plan(zm, Nozzle(), PlanParams(lambda_max_mm=1.5))
-    for s in steps_3d(tp):
-        assert np.allclose(s[:-1], 1.5, rtol=0, atol=1e-9)  # 3-D step lambda: horizontal lambda*cos(alpha_f)
+    for s in steps_3d(tp):  # 3-D step lambda: horizontal lambda*cos(alpha_f), to the written lattice's rounding
+        assert np.allclose(s[:-1], 1.5, rtol=0, atol=math.sqrt(1 + m * m) * LATTICE_MM)
     assert np.allclose(np.diff(line_vs(tp))[:-1], 0.45, atol=1e-12)
 
 
@@ -148,7 +149,7 @@ def test_feed_direction_follows_the_angle_and_zigzag_alternates():
                 seg = np.diff(p.points[:, :2], axis=0)
                 along = seg @ d
                 across = seg @ np.array([-d[1], d[0]])
-                assert np.allclose(across, 0, atol=1e-9)
+                assert np.allclose(across, 0, atol=math.sqrt(2) * LATTICE_MM)  # points on the written lattice
                 sign = -1 if pattern == "zigzag" and p.line_index % 2 else 1
                 assert np.all(sign * along > 0)
 
@@ -186,7 +187,14 @@ def test_passes_and_lines_stay_on_the_part_around_holes_and_travel_crosses_them(
         for p in raster(tp):
             t = np.linspace(0, 1, 9)[:, None]
             dense = (p.points[:-1, None, :2] * (1 - t) + p.points[1:, None, :2] * t).reshape(-1, 2)
-            assert np.isfinite(nls.design_at(dense[:, 0], dense[:, 1])).all()
+            # the ends lie on the part's closed edge, to the written lattice's rounding: a lattice step in
+            inward = np.diff(dense[[0, 1, -2, -1]], axis=0)[[0, 2]] * [[1], [-1]]
+            ends = dense[[0, -1]] + LATTICE_MM * inward / np.linalg.norm(inward, axis=1)[:, None]
+            dense = np.concatenate((dense[1:-1], ends))
+            # on the closed part: a lattice point on a grid line belongs to the full cell on either side
+            near = [np.isfinite(nls.design_at(dense[:, 0] + ex, dense[:, 1] + ey)) for ex in (-1e-6, 1e-6)
+                    for ey in (-1e-6, 1e-6)]
+            assert np.logical_or.reduce(near).all()
         assert len(raster(tp)) > tp.n_lines  # holes add runs
         assert len(tp.travels) == tp.n_passes + 1
         for a, b in zip(tp.travels[1:-1], tp.passes[1:], strict=True):

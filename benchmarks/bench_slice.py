@@ -4,7 +4,8 @@ Run from the repository root:  python benchmarks/bench_slice.py [--surfaces dome
 
 For each shared surface (401 x 401 at 0.1 mm, 40 x 40 mm) the part is the solid between z = 0 and S.
 Columns: wall seconds of ``slice_part`` (planar layers, three shells: their NL-surfaces, planner and
-splitting) and of the G-code text (the default printer: annotations and the motion model's time), best
+splitting) and of the G-code text as ``nozzlepath slice`` writes it (the default printer: annotations and the
+motion model's time), best
 of ``--repeat`` after a warm-up; the part's layers, extruding moves and estimated print time; then
 PrusaSlicer's process wall time for the same solid as an STL at 0.2 mm layers (its defaults otherwise),
 its extruding moves and its own time estimate. PrusaSlicer is skipped (n/a) where it is not on PATH.
@@ -24,6 +25,8 @@ import time
 import numpy as np
 
 from nozzlepath import Nozzle, ZMap
+from nozzlepath.cli.printer_args import machine_for_printer
+from nozzlepath.cli.slice import DEFAULT_MACHINE
 from nozzlepath.gcode.printer import resolve_printer
 from nozzlepath.gcode.read import parse_gcode
 from nozzlepath.gcode.write import render_gcode
@@ -67,7 +70,7 @@ def main(argv=None) -> int:
     exe = shutil.which("prusa-slicer")
     printer = resolve_printer(None)
     warm = ZMap(np.load(os.path.join(EXAMPLES, "dome.npy"))[::8, ::8], 0.8)
-    render_gcode(slice_part(warm, Nozzle()), printer=printer)  # numba kernels loaded before timing
+    render_gcode(slice_part(warm, Nozzle()), DEFAULT_MACHINE, printer)  # numba kernels loaded before timing
     head = (f"{'surface':8} {'shape':>8} | {'slice s':>7} {'G-code s':>8} {'layers':>6} {'moves':>6} {'est min':>7} | "
             f"{'Prusa s':>7} {'moves':>6} {'est min':>7}")
     print(head)
@@ -76,7 +79,10 @@ def main(argv=None) -> int:
         for name in args.surfaces:
             zmap = ZMap(np.load(os.path.join(EXAMPLES, f"{name}.npy")), 0.1)
             t_slice, part = best_of(lambda zmap=zmap: slice_part(zmap, Nozzle()), args.repeat)
-            t_gcode, rendered = best_of(lambda part=part: render_gcode(part, printer=printer), args.repeat)
+            machine = machine_for_printer(DEFAULT_MACHINE, printer, retract_given=False, offset_given=False,
+                                          toolpath=part)  # as `nozzlepath slice` writes it
+            t_gcode, rendered = best_of(lambda part=part, machine=machine: render_gcode(part, machine, printer),
+                                        args.repeat)
             moves = sum(len(r.height_mm) for r in part.runs)
             row = (f"{name:8} {'x'.join(map(str, zmap.shape)):>8} | {t_slice:7.2f} {t_gcode:8.2f} {part.n_layers:6d} "
                    f"{moves:6d} {rendered.est_print_time_s / 60:7.1f} | ")

@@ -30,7 +30,8 @@ from .printer_args import (
 
 _S, _L, _P = Staircase(), LayerPlan(), SliceParams()
 #: A whole part prints at PrusaSlicer's perimeter speed (45 mm/s) unless --feed says otherwise.
-_M = MachineParams(feed_mm_min=2700.0)
+DEFAULT_MACHINE = MachineParams(feed_mm_min=2700.0)
+_M = DEFAULT_MACHINE
 
 
 def add_parser(sub):

@@ -174,8 +174,9 @@ def main(argv=None) -> int:
     command = "python experiments/time_vs_klipper.py " + " ".join(argv if argv is not None else sys.argv[1:])
     versions = {"nozzlepath": nozzlepath.__version__, "Klipper": "v0.13.0-730 (shared/tools/klipper)"}
     if prusa:
-        versions["PrusaSlicer"] = subprocess.run([prusa, "--help"], capture_output=True, text=True).stdout.split(
-            "\n")[0].strip()
+        found = re.search(r"PrusaSlicer-([0-9][^\s+]*)", subprocess.run([prusa, "--help"], capture_output=True,
+                                                                      text=True).stdout)
+        versions["PrusaSlicer"] = found.group(1) if found else "unknown"
     with open(base + ".md", "w") as fh:
         fh.write(markdown(rows, command.strip(), versions))
     with open(base + ".cmd", "w") as fh:

@@ -1,0 +1,1 @@
+python experiments/time_vs_klipper.py

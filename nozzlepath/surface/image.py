@@ -27,6 +27,7 @@ from .zmap import DEFAULT_SPACING_MM, ZMap, validate_spacing
 
 IMAGE_SUFFIXES = (".png", ".tif", ".tiff")
 LUMA_REC709 = (0.2125, 0.7154, 0.0721)  # as skimage.color.rgb2gray
+GEO_DEGREES_BELOW = 0.01  # a GeoTIFF pixel this small is in degrees, not metres (30 m = 0.00028 deg)
 SIZE_MATCH_REL = 1e-6  # --size's x and y pitches may differ by this (relative): the grid is square
 
 
@@ -118,7 +119,7 @@ def read_image(path) -> RawImage:
     path = os.fspath(path)
     suffix = os.path.splitext(path)[1].lower()
     data = read_input(path, "image file", SurfaceError)
-    pixel_mm, nodata, geo = None, None, False
+    pixel_mm, nodata, geo, notes = None, None, False, []
     try:
         if suffix == ".png":
             if not data.startswith(b"\x89PNG\r\n\x1a\n"):
@@ -126,8 +127,8 @@ def read_image(path) -> RawImage:
             depth, colour_type = _png_depth(data)
             _check_pixels(int.from_bytes(data[20:24], "big"), int.from_bytes(data[16:20], "big"), path)
             if depth == 16 and colour_type != 0:
-                warnings.warn(f"{path}: a 16-bit colour or grey + alpha PNG is read at 8 bits per channel "
-                              f"(Pillow); save 16-bit heights as grey PNG or TIFF", SurfaceWarning, stacklevel=3)
+                notes.append(f"{path}: a 16-bit colour or grey + alpha PNG is read at 8 bits per channel "
+                             f"(Pillow); save 16-bit heights as grey PNG or TIFF")
             arr = iio.imread(data, extension=".png")
         elif suffix in (".tif", ".tiff"):
             if data[:4] not in (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+"):
@@ -144,6 +145,9 @@ def read_image(path) -> RawImage:
                     if not (sx > 0 and abs(sx - sy) <= SIZE_MATCH_REL * sx):
                         raise SurfaceError(f"{path}: GeoTIFF pixels are {sx:g} x {sy:g}, not square; give --pixel")
                     pixel_mm = sx
+                    if sx < GEO_DEGREES_BELOW:
+                        notes.append(f"{path}: GeoTIFF pixels of {sx:g} units are probably degrees (a geographic "
+                                     f"CRS), read as {sx:g} mm; give --pixel or --size")
                 if nd is not None:
                     nodata = float(str(nd.value).strip("\x00 "))
         else:
@@ -152,6 +156,8 @@ def read_image(path) -> RawImage:
         raise
     except Exception as exc:  # the image libraries raise anything on a broken file (a short PNG: IndexError)
         raise SurfaceError(f"cannot read {path} as an image: {exc}") from None
+    for note in notes:  # outside the try: a warning turned into an error stays a warning's error
+        warnings.warn(note, SurfaceWarning, stacklevel=2)
     arr = np.asarray(arr)
     grey, alpha = _from_channels(arr, path)
     kind = arr.dtype

@@ -144,6 +144,9 @@ def test_geotiff_pixel_size_nodata_and_z_scale(tmp_path):
     want[1, 1] = np.nan
     np.testing.assert_allclose(z.z, want[::-1], atol=1e-12)
     assert load_surface(tmp_path / "dem.tif", pixel_mm=0.2).spacing_mm == 0.2
+    tifffile.imwrite(tmp_path / "geo.tif", dem, extratags=[(33550, 12, 3, (0.00028, 0.00028, 0.0))])
+    with pytest.warns(SurfaceWarning, match="probably degrees"):
+        assert load_surface(tmp_path / "geo.tif").spacing_mm == 0.00028
 
 
 @pytest.mark.parametrize("content, match", [

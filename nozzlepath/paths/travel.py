@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..cspace.nlsurface import NLSurface
+from .rounding import on_lattice
 
 
 def safe_height_mm(nls: NLSurface, a_mm, b_mm, clearance_mm: float, *, printed: NLSurface | None = None) -> float:
@@ -73,8 +74,9 @@ def route_between(nls: NLSurface, a_mm, b_mm, clearance_mm: float, *, z_weight: 
 
 
 def _route_cost(route: np.ndarray, z_weight: float) -> float:
-    d = np.diff(route, axis=0)
-    return float(np.hypot(d[:, 0], d[:, 1]).sum() + z_weight * np.abs(d[:, 2]).sum())
+    with np.errstate(over="ignore", invalid="ignore"):  # heights out of float range: inf, refused when written
+        d = np.diff(route, axis=0)
+        return float(np.hypot(d[:, 0], d[:, 1]).sum() + z_weight * np.abs(d[:, 2]).sum())
 
 
 def _perimeter_t(box, p) -> float:
@@ -118,8 +120,9 @@ def _around(box, a_mm, b_mm):
 
 def _legs(nls, a_mm, b_mm, waypoints, clearance_mm, also: dict) -> np.ndarray:
     """Polyline a -> waypoints -> b, each leg at its own safe height, vertical moves between legs."""
-    xy = [(float(a_mm[0]), float(a_mm[1]))] + [tuple(map(float, w)) for w in waypoints] + [(float(b_mm[0]),
-                                                                                         float(b_mm[1]))]
+    # waypoints on the G-code's lattice, so each leg is checked where it will be written (paths.rounding)
+    xy = [(float(a_mm[0]), float(a_mm[1]))] + [tuple(map(float, on_lattice(w))) for w in waypoints] + [
+        (float(b_mm[0]), float(b_mm[1]))]
     ends = [float(a_mm[2])] + [-np.inf] * len(waypoints) + [float(b_mm[2])]
     heights = [safe_height_mm(nls, (*xy[k], ends[k]), (*xy[k + 1], ends[k + 1]), clearance_mm, **also)
                for k in range(len(xy) - 1)]

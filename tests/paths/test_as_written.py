@@ -47,6 +47,18 @@ def test_the_written_file_is_collision_free_against_a_brute_force_c_space(name):
     assert tp.max_gouge_mm <= tp.params.tol_mm and tp.max_float_mm <= tp.params.tol_mm
 
 
+@pytest.mark.parametrize("angle", [0.0, 17.0])
+def test_travels_around_the_part_are_collision_free_as_written(angle):
+    """With a Z cost, travels may go around the part (corner waypoints off the grid): judged as written too."""
+    z = judge.post_on_plate(h=H)
+    tp, text = written(z, BLOCK, travel_z_weight=3.0, angle_deg=angle)
+    assert any(len(t) > 4 for t in tp.travels)  # some travel does go around
+    for t in tp.travels:
+        assert np.array_equal(t[:, :2], on_lattice(t[:, :2]))
+    v = judge.judge(text, z, H, BLOCK, tp.params.tol_mm)
+    assert v.n_travel_over == 0 and v.n_extrude_over == 0
+
+
 def test_a_placed_part_is_judged_where_it_is_written():
     """Grid origin and G-code offset both move the part; the file holds the planned points exactly."""
     z = judge.post_on_plate(h=H)

@@ -39,7 +39,7 @@ def clearance_default_mm(printer: PrinterProfile | None, plain_mm: float) -> flo
 
 def travel_z_weight(printer: PrinterProfile | None, travel_feed_mm_min: float) -> float:
     """XY travel speed over Z speed on ``printer`` (the cost of 1 mm of Z in mm of XY); 0 without a printer."""
-    if printer is None:
+    if printer is None or not travel_feed_mm_min > 0:  # a bad feed is refused by MachineParams, naming it
         return 0.0
     lim = printer.limits
     xy = min(travel_feed_mm_min / 60.0, lim.max_velocity_mm_s, lim.max_feed_mm_s[0], lim.max_feed_mm_s[1])

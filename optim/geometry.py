@@ -94,8 +94,8 @@ class LineSamples:
     ``v_mm`` (n_lines,) pick coordinate of each line relative to the first pass; ``du_mm`` the sample
     spacing along the lines; (n_lines, n_u) arrays ``inside`` (on the part), ``ds_mm`` (arc length of
     the NL-surface each sample stands for: trapezoid weights, half at a run's ends, 0 outside),
-    ``tan_pick``, ``kappa_feed``, ``kappa_pick`` (NaN where unmeasured); ``runs`` (n_lines,) material
-    runs per line.
+    ``tan_pick``, ``kappa_feed``, ``kappa_pick`` (NaN where unmeasured), ``curv_feed`` (the signed feed
+    curvature, > 0 where the surface is concave up); ``runs`` (n_lines,) material runs per line.
     """
 
     v_mm: np.ndarray
@@ -106,6 +106,7 @@ class LineSamples:
     kappa_feed: np.ndarray
     kappa_pick: np.ndarray
     runs: np.ndarray
+    curv_feed: np.ndarray | None = None
 
 
 def sample_lines(deriv: SurfaceDerivatives, frame: RasterFrame, v_mm, u_max_mm: float,
@@ -158,6 +159,7 @@ def sample_lines(deriv: SurfaceDerivatives, frame: RasterFrame, v_mm, u_max_mm: 
         kappa_feed=np.abs(z_uu) / (1.0 + z_u**2) ** 1.5,
         kappa_pick=np.abs(z_vv) / (1.0 + z_v**2) ** 1.5,
         runs=runs.astype(float),
+        curv_feed=z_uu / (1.0 + z_u**2) ** 1.5,
     )
 
 
@@ -232,6 +234,9 @@ class BandGeometry:
         Pick curvature at the band's ``scallop_percentile``-th percentile.
     has_part : (n_bands,) bool
         Whether any sample line of the band crosses the part.
+    feed_chord_pv_mm : (n_bands,) float, mm
+        Peak-to-valley of the chord error along the feed within the scallop window, at the band's
+        ``scallop_percentile`` (:func:`chord_peak_to_valley`; zeros when not measured).
     u_max_mm, v_max_mm : float, mm
         The part spans [0, u_max] x [0, v_max] in the planner's raster frame.
     """
@@ -249,6 +254,7 @@ class BandGeometry:
     has_part: np.ndarray
     u_max_mm: float
     v_max_mm: float
+    feed_chord_pv_mm: np.ndarray | None = None
 
     @property
     def n_bands(self) -> int:
@@ -300,8 +306,49 @@ def _arc_bins(ds, kappa, n_bins):
     return arc, kap
 
 
+def _window_share_table(n: int = 101):
+    """h(r) for r = 0..1 (n values): the median peak-to-valley, in units of the sag, of a chain of equal
+    parabolic chord sags seen through a window r chord lengths long (1 from r = 1 on)."""
+    r = np.linspace(0.0, 1.0, n)[None, :]
+    a = (np.arange(256)[:, None] + 0.5) / 256.0  # window [a, a + r] in chord lengths; chord k spans [k, k + 1]
+    b = a + r
+
+    def sag(t):
+        f = t - np.floor(t)
+        return 4.0 * f * (1.0 - f)
+
+    peak = np.where(np.floor(b - 0.5) >= np.ceil(a - 0.5), 1.0, np.maximum(sag(a), sag(b)))
+    low = np.where(np.floor(b) >= np.ceil(a), 0.0, np.minimum(sag(a), sag(b)))
+    return r[0], np.median(peak - low, axis=0)
+
+
+_WINDOW_R, _WINDOW_SHARE = _window_share_table()
+
+
+def chord_peak_to_valley(curv, inside, du_mm: float, tol_mm: float, step_mm: float, window_mm: float):
+    """Peak-to-valley (mm) of the chord error along the feed seen through a window ``window_mm`` long, per sample.
+
+    The planner's NL-lines are chords of the NL-surface whose sagitta is held within ``tol_mm``: a step of at
+    most ``step_mm`` (lambda_max) and at most ``sqrt(8 tol / kappa)`` (the chord rule) under curvature kappa
+    leaves the bead's top up to ``min(tol, kappa L^2 / 8)`` off the surface. Within the window the concave-up
+    and the concave-down curvature (each at its largest there) leave their sags on either side of the
+    surface, so the window's peak-to-valley is their sum, each scaled by the share of a chord the window
+    sees (:func:`_window_share_table`). ``curv`` (n_lines, n_u) signed curvature (1/mm); 0 off the part.
+    """
+    n = max(int(round(window_mm / du_mm)), 1)
+    total = np.zeros(curv.shape)
+    for sign in (1.0, -1.0):
+        k = running_max(np.maximum(sign * np.nan_to_num(curv), 0.0), inside, n)
+        with np.errstate(divide="ignore"):
+            step = np.minimum(step_mm, np.sqrt(8.0 * tol_mm / np.maximum(k, 1e-300)))
+        sag = np.minimum(tol_mm, k * step * step / 8.0)
+        total += sag * np.interp(window_mm / step, _WINDOW_R, _WINDOW_SHARE)
+    return np.where(inside, total, 0.0)
+
+
 def measure_bands(deriv: SurfaceDerivatives, angle_deg: float, n_bands: int, n_bins: int,
-                  fit_window_mm: float, scallop_percentile: float = 90.0) -> BandGeometry:
+                  fit_window_mm: float, scallop_percentile: float = 90.0, *, tol_mm: float = 0.0,
+                  scallop_window_mm: float = 0.0) -> BandGeometry:
     """Measure the per-band geometry of the NL-surface for passes along ``angle_deg``.
 
     Parameters
@@ -318,6 +365,9 @@ def measure_bands(deriv: SurfaceDerivatives, angle_deg: float, n_bands: int, n_b
         Span of the planner's circle fit (its largest: the lambda_max cap), for the unseen curvature.
     scallop_percentile : float
         Percentile (0, 100] of each band's cross-slope and cross-curvature samples the scallop model uses.
+    tol_mm, scallop_window_mm : float, mm
+        The planner's chord tolerance and the window of the scallop measurement (two bead widths), for the
+        chord error along the feed (:func:`chord_peak_to_valley`); 0 leaves it out.
     """
     if int(n_bands) != n_bands or n_bands < 1:
         raise ParameterError(f"number of bands must be a whole number >= 1, got {n_bands!r}")
@@ -342,6 +392,9 @@ def measure_bands(deriv: SurfaceDerivatives, angle_deg: float, n_bands: int, n_b
     kap_u, runs = np.full(n_bands, FLAT_CURVATURE_PER_MM), np.zeros(n_bands)
     tan_p, tan_q = np.full(n_bands, LEVEL_SLOPE), np.full(n_bands, LEVEL_SLOPE)
     kap_p = np.full(n_bands, FLAT_CURVATURE_PER_MM)
+    chord_pv = np.zeros(n_bands)
+    along = (chord_peak_to_valley(samples.curv_feed, samples.inside, samples.du_mm, tol_mm, fit_window_mm,
+                                  scallop_window_mm) if tol_mm > 0 and scallop_window_mm > 0 else None)
     has = np.zeros(n_bands, dtype=bool)
     for b in range(n_bands):
         rows = slice(b * per_band, (b + 1) * per_band)
@@ -354,6 +407,8 @@ def measure_bands(deriv: SurfaceDerivatives, angle_deg: float, n_bands: int, n_b
         tan_p[b] = _nanmax(samples.tan_pick[rows], LEVEL_SLOPE)
         tan_q[b] = _percentile(samples.tan_pick[rows], inside, scallop_percentile, LEVEL_SLOPE)
         kap_p[b] = _percentile(samples.kappa_pick[rows], inside, scallop_percentile, FLAT_CURVATURE_PER_MM)
+        if along is not None:
+            chord_pv[b] = _percentile(along[rows], inside, scallop_percentile, 0.0)
     return BandGeometry(
         angle_deg=float(angle_deg),
         v_from_mm=np.arange(n_bands) * band_w,
@@ -366,6 +421,7 @@ def measure_bands(deriv: SurfaceDerivatives, angle_deg: float, n_bands: int, n_b
         tan_pick_scallop=tan_q,
         kappa_pick=kap_p,
         has_part=has,
+        feed_chord_pv_mm=chord_pv,
         u_max_mm=float(u_max),
         v_max_mm=float(v_max),
     )

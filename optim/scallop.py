@@ -83,7 +83,8 @@ def cusp_mm(spacing_mm, width_mm, height_mm, tan_pick, kappa_pick_per_mm):
 def max_spacing_for_scallop(scallop_tol_mm, width_mm, height_mm, tan_pick, kappa_pick_per_mm, *, floor_mm=0.0):
     """Largest pick spacing (mm, at most the bead width) whose cusp stays within ``scallop_tol_mm``.
 
-    Vectorised over bands: ``tan_pick`` and ``kappa_pick_per_mm`` are (n,) arrays; returns (n,) mm.
+    Vectorised over bands: ``tan_pick``, ``kappa_pick_per_mm`` (and ``scallop_tol_mm``, a scalar or per band)
+    are (n,) arrays; returns (n,) mm.
     A scan in ``SCAN_STEPS`` steps finds the first spacing over the tolerance, a bisection the
     crossing below it, down to ``floor_mm`` (the caller's minimum spacing, >= 0): where even the
     floor's cusp is over the tolerance the result is 0, a conflict the caller reports. (The cusp
@@ -98,26 +99,27 @@ def max_spacing_for_scallop(scallop_tol_mm, width_mm, height_mm, tan_pick, kappa
     """
     tan_p = np.atleast_1d(np.asarray(tan_pick, dtype=float))
     kap = np.atleast_1d(np.asarray(kappa_pick_per_mm, dtype=float))
+    tol = np.broadcast_to(np.asarray(scallop_tol_mm, dtype=float), tan_p.shape)
     w = float(width_mm)
     lo = np.zeros(tan_p.shape)
     hi = np.full(tan_p.shape, np.inf)
     for step in range(1, SCAN_STEPS + 1):
         s = w * step / SCAN_STEPS
-        bad = (cusp_mm(s, w, height_mm, tan_p, kap) > scallop_tol_mm) & np.isinf(hi)
+        bad = (cusp_mm(s, w, height_mm, tan_p, kap) > tol) & np.isinf(hi)
         hi = np.where(bad, s, hi)
         lo = np.where(np.isinf(hi), s, lo)
     unresolved = np.isfinite(hi)
     if unresolved.any():
         a, b = lo[unresolved], hi[unresolved]
-        tp, kp = tan_p[unresolved], kap[unresolved]
+        tp, kp, tl = tan_p[unresolved], kap[unresolved], tol[unresolved]
         raised = a < floor_mm
         a = np.minimum(np.maximum(a, floor_mm), b)
         fail = np.zeros(a.shape, dtype=bool)
         if raised.any():
-            fail[raised] = cusp_mm(a[raised], w, height_mm, tp[raised], kp[raised]) > scallop_tol_mm
+            fail[raised] = cusp_mm(a[raised], w, height_mm, tp[raised], kp[raised]) > tl[raised]
         for _ in range(BISECTION_STEPS):
             mid = 0.5 * (a + b)
-            ok = cusp_mm(mid, w, height_mm, tp, kp) <= scallop_tol_mm
+            ok = cusp_mm(mid, w, height_mm, tp, kp) <= tl
             a, b = np.where(ok, mid, a), np.where(ok, b, mid)
         lo[unresolved] = np.where(fail, 0.0, a)
     return lo

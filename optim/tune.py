@@ -45,6 +45,9 @@ DEFAULT_ANGLE_STEP_DEG = 15.0
 #: Each band's cusp is held under --scallop at this percentile of its cross-slope: the simulator's scallop
 #: is a median over the part, and a band's steepest tenth is where its cusps peak.
 DEFAULT_SCALLOP_PERCENTILE = 90.0
+#: The simulator measures the scallop in a window of two bead widths: the chords' error along the feed within it
+#: adds to the cusp across the passes (:func:`optim.geometry.chord_peak_to_valley`).
+SCALLOP_WINDOW_WIDTHS = 2.0
 
 
 @dataclass(frozen=True)
@@ -159,6 +162,11 @@ def default_bead_height_mm(nls: NLSurface, width_mm: float) -> float:
     return float(bead_height_mm(area, width_mm))
 
 
+def _chord_pv(geom: BandGeometry) -> np.ndarray:
+    """(n_bands,) mm of the scallop that the chords along the feed take (none where not measured)."""
+    return np.zeros(geom.n_bands) if geom.feed_chord_pv_mm is None else geom.feed_chord_pv_mm
+
+
 def model_data(geom: BandGeometry, perim: PerimeterGeometry, params: TuneParams, bead_h_mm: float) -> ModelData:
     """The GP's numbers for one raster angle."""
     cos_p = np.cos(np.arctan(geom.tan_pick))
@@ -171,7 +179,7 @@ def model_data(geom: BandGeometry, perim: PerimeterGeometry, params: TuneParams,
         perimeter_arc_mm=perim.arc_mm if params.perimeters else 0.0,
         has_part=geom.has_part,
         coverage_mm=params.width_mm * cos_p,
-        scallop_spacing_mm=max_spacing_for_scallop(params.scallop_mm, params.width_mm, bead_h_mm,
+        scallop_spacing_mm=max_spacing_for_scallop(params.scallop_mm - _chord_pv(geom), params.width_mm, bead_h_mm,
                                                    geom.tan_pick_scallop, geom.kappa_pick,
                                                    floor_mm=params.min_spacing_mm),
         min_spacing_mm=params.min_spacing_mm,
@@ -247,6 +255,7 @@ class TuneResult:
                 "kappa_feed_max_per_mm": float(g.kappa_feed[b].max()),
                 "kappa_unseen_per_mm": float(g.kappa_unseen[b]),
                 "scallop_pred_mm": float(self.scallop_pred_mm[b]),
+                "feed_chord_pv_mm": float(_chord_pv(g)[b]),
                 "active": sorted(name for name, where in sol.active.items()
                                  if name not in ("lambda_cap", "chord_unseen") and b in where),
             })
@@ -340,7 +349,8 @@ def tune(nls: NLSurface, params: TuneParams | None = None, *, progress: bool = F
     for angle in tqdm(angles, desc="tune", unit="angle", file=sys.stderr,
                       disable=not (progress and len(angles) > 1 and sys.stderr.isatty())):
         geom = measure_bands(deriv, float(angle), params.n_bands, params.n_bins, params.lambda_cap_mm,
-                             params.scallop_percentile)
+                             params.scallop_percentile, tol_mm=params.tol_mm,
+                             scallop_window_mm=SCALLOP_WINDOW_WIDTHS * params.width_mm)
         try:
             sol = model.solve(model_data(geom, perim, params, bead_h))
         except InfeasibleError as exc:
@@ -365,7 +375,8 @@ def tune(nls: NLSurface, params: TuneParams | None = None, *, progress: bool = F
                         angle_deg=result_angle, pick_schedule_mm=schedule, perimeters=params.perimeters)
     pred = predict(deriv, perim, plan_p, feed_mm_min=params.feed_mm_min, travel_feed_mm_min=params.travel_feed_mm_min,
                    lift_mm=params.clearance_mm, fit_window_mm=params.lambda_cap_mm)
-    scallop = cusp_mm(sol.pick_spacing_mm, params.width_mm, bead_h, geom.tan_pick_scallop, geom.kappa_pick)
+    scallop = cusp_mm(sol.pick_spacing_mm, params.width_mm, bead_h, geom.tan_pick_scallop, geom.kappa_pick) \
+        + _chord_pv(geom)
     return TuneResult(params, result_angle, geom, sol, pred, tuple(candidates), float(bead_h), scallop, solve_s,
                       time.perf_counter() - t0)
 

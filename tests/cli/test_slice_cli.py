@@ -153,3 +153,17 @@ def test_surface_below_the_bed_is_refused(tmp_path, capsys):
     assert main(["slice", str(path), "-o", str(tmp_path / "x.gcode"), "--quiet"]) == 2
     assert "bed" in capsys.readouterr().err
     assert not (tmp_path / "x.gcode").exists()
+
+
+def test_fall_line_top_is_smoother_than_the_raster(tmp_path, surface):
+    rms = {}
+    for pattern in ("raster", "fall-line"):
+        out, rep = tmp_path / f"{pattern}.gcode", tmp_path / f"{pattern}.json"
+        assert main(["slice", surface, "--spacing", str(H), "-o", str(out), "--json", str(rep), "--quiet",
+                     "--top-pattern", pattern]) == 0
+        check = json.loads(rep.read_text())["self_check"]
+        assert check["collisions"] == 0 and check["top_interior"]["uncovered_share"] == 0.0
+        rms[pattern] = check["top_interior"]["rms_mm"]
+        assert ";TYPE:Top solid infill\n" in out.read_text()
+    # no cross-slope under a fall line: the raster's sawtooth is gone (measured 0.0079 against 0.0198 mm)
+    assert rms["fall-line"] < 0.5 * rms["raster"]

@@ -9,7 +9,8 @@ plan it with ``nozzlepath plan`` (its defaults, then the "levers" settings below
 feed direction), and simulate every G-code file on the design's grid with :func:`nozzlepath.sim.simulate`.
 Writes ``compare_planar.csv`` (one row per method), ``compare_planar.md`` (the table, the alignment
 check and the versions), ``compare_planar_<surface>.png`` (the error maps side by side) and
-``compare_planar.cmd`` (the command) under ``--out``.
+``compare_planar_<surface>_fall_line.png`` (the fall-line rows next to the best raster on their own
+scale) and ``compare_planar.cmd`` (the command) under ``--out``.
 
 Mapping PrusaSlicer's G-code back onto the grid: ``--center 100,100`` puts the centre of the part's
 bounding box at XY (100, 100), so grid node (0, 0) is at G-code XY (100 - (nx - 1) h / 2, 100 - (ny - 1) h / 2)
@@ -185,6 +186,15 @@ def compare_surface(path, args, prusa, work, rows, notes, log):
     plot_error_maps(zmap, panels,
                     os.path.join(args.out, f"compare_planar_{name}.png"),
                     title=f"{name}: simulated top surface H - design S (interior metrics 1 mm in from the edge)")
+    # the fall-line top next to the best raster (levers at its best angle), on their own colour scale
+    rms = {k: r["interior_rms_mm"] for k, (r, _) in errors.items()}
+    levers = min((k for k in errors if k.startswith("nozzlepath levers")), key=rms.get)
+    pick = [levers, "nozzlepath fall-line defaults", "nozzlepath plan --quality"]
+    label = {k: f"{k}\nRMS {r['interior_rms_mm']:.4f}, p99 {r['interior_p99_abs_mm']:.4f} mm, "
+                f"{r['top_surface_moves']} top moves" for k, (r, _) in errors.items()}
+    plot_error_maps(zmap, {label[k]: errors[k][1] for k in pick},
+                    os.path.join(args.out, f"compare_planar_{name}_fall_line.png"), ncols=3,
+                    title=f"{name}: H - S of the fall-line top and the best raster (colour scale: their largest p99)")
 
 
 def fmt(v, digits=4):

@@ -48,7 +48,7 @@ def plot_slice(part, zmap: ZMap, *, y_mm: float | None = None):
     ax.plot(zmap.x_mm, zmap.z[i], "k-", linewidth=0.8, label="design surface")
     ax.set(xlabel="x (mm)", ylabel="z (mm)",
            title=f"section at y = {y:.2f} mm: {part.n_layers} planar layers, {part.n_shells} shells")
-    ax.legend(loc="lower center", fontsize=7, ncol=4)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)
 
     ax2 = fig.add_subplot(1, 2, 2)
     top = [r for r in part.runs if r.shell == part.n_shells]

@@ -2,7 +2,8 @@
 
 Each command runs ``--repeat`` times as its own process (``python -m nozzlepath ...``) after one untimed run
 that loads the numba caches; the table gives the median wall time and the median CPU time (user + system) of
-the process. References in the same run: a bare interpreter and ``import numba`` alone.
+the process. References in the same run: a bare interpreter, ``import numba`` alone, and every verb's
+parser built at once (what ``--help`` did before the verbs were imported on demand).
 
     python benchmarks/bench_cli.py [--repeat 5]
 """
@@ -47,6 +48,8 @@ def main(argv=None) -> int:
         cases = [
             ("python -c pass (reference)", py + ["-c", "pass"], (0,)),
             ("python -c 'import numba' (reference)", py + ["-c", "import numba"], (0,)),
+            ("every verb's parser built (--help until now)",
+             py + ["-c", "from nozzlepath.cli import build_parser; build_parser()"], (0,)),
             ("nozzlepath --help", cli + ["--help"], (0,)),
             ("nozzlepath check --help", cli + ["check", "--help"], (0,)),
             ("nozzlepath check --tol -1 (argument error)", cli + ["check", DOME, "--tol", "-1"], (2,)),

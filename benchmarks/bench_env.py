@@ -6,7 +6,8 @@ Target (issue 6): at least 10,000 steps/s on one core. Numba runs single-threade
 (NUMBA_NUM_THREADS=1 unless set). Each row runs ``--steps`` steps of one policy through
 ``gymnasium.make`` (TimeLimit, order and passive checkers included) or the bare class, with the
 resets it needs (each reset draws a 16 x 16 mm random surface and computes its NL-surface);
-"steps/s" counts everything, "steps/s w/o reset" leaves the reset time out.
+"steps/s" counts everything, "steps/s w/o reset" leaves the reset time out; "steps/cpu-s" and "cpu ms/reset"
+divide by the process's CPU time instead, the figures that hold on a shared machine under load.
 
 Memory: RSS of a fresh process after 10,000 random steps (and 200,000 with ``--long``, about a minute), with
 numba's default thread count (all cores) unless NUMBA_NUM_THREADS is set, since the parallel kernels' leak
@@ -37,19 +38,21 @@ from envs.step_length import StepLengthEnv  # noqa: E402
 
 
 def measure(env, policy, n_steps: int, seed: int) -> dict:
-    """Run n_steps steps (resetting as episodes end): total seconds, seconds spent in resets, resets."""
-    t0 = time.perf_counter()
+    """Run n_steps steps (resetting as episodes end): total and reset seconds (wall and CPU), resets."""
+    t0, c0 = time.perf_counter(), time.process_time()
     env.reset(seed=seed)
-    t_reset = time.perf_counter() - t0
+    t_reset, c_reset = time.perf_counter() - t0, time.process_time() - c0
     resets = 1
     for _ in range(n_steps):
         _, _, terminated, truncated, _ = env.step(policy(env))
         if terminated or truncated:
-            t1 = time.perf_counter()
+            t1, c1 = time.perf_counter(), time.process_time()
             env.reset()
             t_reset += time.perf_counter() - t1
+            c_reset += time.process_time() - c1
             resets += 1
-    return {"total_s": time.perf_counter() - t0, "reset_s": t_reset, "resets": resets}
+    return {"total_s": time.perf_counter() - t0, "reset_s": t_reset, "resets": resets,
+            "cpu_s": time.process_time() - c0, "reset_cpu_s": c_reset}
 
 
 MEMORY_CHILD = r"""
@@ -127,8 +130,9 @@ def main(argv=None) -> int:
     warm = StepLengthEnv()
     warm.reset(seed=args.seed)  # compile / load the numba caches outside the timings
     warm.step(0)
-    head = ("environment", "policy", "steps", "resets", "steps/s", "w/o reset", "ms/reset")
-    print("{:38} {:7} {:>7} {:>6} {:>9} {:>10} {:>9}".format(*head))
+    head = ("environment", "policy", "steps", "resets", "steps/s", "w/o reset", "ms/reset", "steps/cpu-s",
+            "cpu ms/reset")
+    print("{:38} {:7} {:>7} {:>6} {:>9} {:>10} {:>9} {:>12} {:>12}".format(*head))
     for label, make, pname, policy in cases:
         env = make()
         env.action_space.seed(args.seed)
@@ -137,7 +141,8 @@ def main(argv=None) -> int:
         r = measure(env, policy, args.steps, args.seed)
         step_s = r["total_s"] - r["reset_s"]
         print(f"{label:38} {pname:7} {args.steps:7d} {r['resets']:6d} {args.steps / r['total_s']:9.0f} "
-              f"{args.steps / step_s:10.0f} {1e3 * r['reset_s'] / r['resets']:9.1f}")
+              f"{args.steps / step_s:10.0f} {1e3 * r['reset_s'] / r['resets']:9.1f} {args.steps / r['cpu_s']:12.0f} "
+              f"{1e3 * r['reset_cpu_s'] / r['resets']:12.1f}")
     memory_rows([10_000, 200_000] if args.long else [10_000], args.seed)
     return 0
 

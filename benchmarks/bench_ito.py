@@ -73,7 +73,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     print_machine()
     print(f"{'map':>11} {'h mm':>5} {'nozzle':>18} | {'ours s':>7} {'cpu s':>6} {'MB':>5} | {'grey_dil s':>10} "
-          f"{'cpu s':>7} {'MB':>5} | {'speed-up':>8}")
+          f"{'cpu s':>7} {'MB':>5} | {'speed-up':>8} {'cpu ratio':>9}")
     for n, h in CASES:
         ours = measure(n, h, "ours")
         strip = None if (args.full or n <= 1001) else 200
@@ -81,7 +81,7 @@ def main(argv=None):
         note = " (est.)" if strip else ""
         print(f"{n:>5}x{n:<5} {h:>5} {'cone 40 deg, 2 mm':>18} | {ours['seconds']:7.3f} {ours['cpu_s']:6.3f} "
               f"{ours['extra_mb']:5.0f} | {ref['seconds']:10.2f} {ref['cpu_s']:7.2f} {ref['extra_mb']:5.0f} | "
-              f"{ref['seconds'] / ours['seconds']:7.0f}x{note}")
+              f"{ref['seconds'] / ours['seconds']:7.0f}x {ref['cpu_s'] / ours['cpu_s']:8.0f}x{note}")
     n, h = CASES[-1]
     ours = measure(n, h, "ours", block=True)
     print(f"{n:>5}x{n:<5} {h:>5} {'cone + 20x16 block':>18} | {ours['seconds']:7.3f} {ours['cpu_s']:6.3f} "
@@ -90,6 +90,8 @@ def main(argv=None):
           f"{os.cpu_count()} CPUs); grey_dil = scipy.ndimage.grey_dilation with the cone as structuring function "
           "(one thread); s = wall, cpu s = process CPU time (all threads), best of 3 for ours; MB = peak RSS growth; "
           f"block = {BLOCK}.")
+    print("speed-up = wall-time ratio; cpu ratio = CPU-time ratio, the one that holds on a busy machine (threads "
+          "that wait for a core count in wall time only).")
     print("(est.) = grey_dilation timed on a 200-row strip and scaled to the full map (its cost is the same per row).")
 
 

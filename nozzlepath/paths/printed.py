@@ -18,14 +18,15 @@ from ..cspace.nlsurface import NLSurface, nl_surface
 from ..surface.zmap import ZMap
 
 
-def _samples(run: np.ndarray, step_mm: float):
-    """Points along the run's lines at most ``step_mm`` apart: XY (mm) and the line's highest Z within a step."""
-    a, b = run[:-1], run[1:]
+def _samples(a: np.ndarray, b: np.ndarray, step_mm: float):
+    """Points along the lines a -> b ((m, 3) each, mm) at most ``step_mm`` apart: XYZ (k, 3) and the most
+    the line's Z changes within a step of each (k,)."""
     n = np.maximum(1, np.ceil(np.hypot(*(b[:, :2] - a[:, :2]).T) / step_mm)).astype(np.int64)
     line = np.repeat(np.arange(len(n)), n + 1)
-    t = np.concatenate([np.linspace(0.0, 1.0, k + 1) for k in n])
+    t = np.arange(line.size) - np.repeat(np.cumsum(n + 1) - (n + 1), n + 1)
+    t = t / n[line]
     p = a[line] + t[:, None] * (b[line] - a[line])
-    return p[:, :2], p[:, 2] + np.abs(b[line, 2] - a[line, 2]) / n[line]
+    return p, np.abs(b[line, 2] - a[line, 2]) / n[line]
 
 
 def printed_surface(nls: NLSurface, runs, width_mm: float, above_mm: float) -> NLSurface | None:
@@ -46,14 +47,13 @@ def printed_surface(nls: NLSurface, runs, width_mm: float, above_mm: float) -> N
     h = zm.spacing_mm
     ny, nx = zm.shape
     top = np.full(zm.shape, -np.inf)
-    for run in runs:
-        xy, z = _samples(np.asarray(run, dtype=np.float64), 0.5 * h)
-        over = z > np.nan_to_num(nls.design_at(xy[:, 0], xy[:, 1]), nan=np.inf) + above_mm
-        if not over.any():
-            continue
-        j = np.clip(np.rint((xy[over, 0] - zm.origin_mm[0]) / h).astype(np.int64), 0, nx - 1)
-        i = np.clip(np.rint((xy[over, 1] - zm.origin_mm[1]) / h).astype(np.int64), 0, ny - 1)
-        np.maximum.at(top, (i, j), z[over])
+    lines = [(np.asarray(r, dtype=np.float64)[:-1], np.asarray(r, dtype=np.float64)[1:]) for r in runs]
+    if lines:
+        p, dz = _samples(np.concatenate([a for a, _ in lines]), np.concatenate([b for _, b in lines]), 0.5 * h)
+        over = p[:, 2] > np.nan_to_num(nls.design_at(p[:, 0], p[:, 1]), nan=np.inf) + above_mm
+        j = np.clip(np.rint((p[over, 0] - zm.origin_mm[0]) / h).astype(np.int64), 0, nx - 1)
+        i = np.clip(np.rint((p[over, 1] - zm.origin_mm[1]) / h).astype(np.int64), 0, ny - 1)
+        np.maximum.at(top, (i, j), p[over, 2] + dz[over])  # the line's highest point within a step
     if not np.isfinite(top).any():
         return None
     # A node within w/2 of a line is within w/2 + h/4 of a sample, whose nearest node is within h/sqrt(2) of it.

@@ -200,7 +200,8 @@ def run(args) -> int:
         raise _naming_flag(exc) from None
     text = rendered.text
     report = toolpath.report(machine)
-    report.update(travel_report(toolpath.travels), printer=printer.name if printer else "none")
+    report.update(travel_report(toolpath.travels), printer=printer.name if printer else "none",
+                  offset_mm=list(machine.offset_mm))
     if rendered.est_print_time_s is not None:
         report["est_print_time_s"] = rendered.est_print_time_s
     require_finite_report(report, "--feed, --travel-feed, --retract, --clearance")

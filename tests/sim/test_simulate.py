@@ -535,7 +535,7 @@ def test_plan_offsets_and_simulate_offsets_cancel(tmp_path):
     heights = []
     for name, extra in (("plain", []), ("moved", ["--offset", "100,50", "--z-offset", "0.3"])):
         g = tmp_path / f"{name}.gcode"
-        assert main(["plan", str(surface), "-o", str(g), "--quiet", *extra]) == 0
+        assert main(["plan", str(surface), "-o", str(g), "--quiet", "--printer", "none", *extra]) == 0
         h = tmp_path / f"{name}.npy"
         assert main(["simulate", str(g), "--surface", str(surface), "--heightmap", str(h), "--quiet", *extra]) == 0
         heights.append(np.load(h))

@@ -266,7 +266,7 @@ def evenly_spaced_streamlines(gx, gy, origin_mm, spacing_mm: float, *, gap_max_m
     gy = np.ascontiguousarray(gy, dtype=np.float64)
     ny, nx = gx.shape
     geo = np.array((origin_mm[0], origin_mm[1], spacing_mm))
-    cell = gap_max_mm + 2.0 * ds_mm
+    cell = gap_max_mm + 2.0 * ds_mm  # distances are exact up to gap_max + ds (segments are ds long)
     ncx = int(math.ceil((nx - 1) * spacing_mm / cell)) + 1
     ncy = int(math.ceil((ny - 1) * spacing_mm / cell)) + 1
     length = math.hypot(nx, ny) * spacing_mm

@@ -1,5 +1,6 @@
 """The fall-line pattern: direction, gaps, flat regions, collision-freedom, the simulated top, determinism."""
 
+import doctest
 import math
 
 import numpy as np
@@ -13,6 +14,7 @@ from scipy.spatial import cKDTree
 from nozzlepath import Nozzle, ParameterError, ZMap, nl_surface
 from nozzlepath.gcode.read import parse_gcode
 from nozzlepath.gcode.write import gcode_text
+from nozzlepath.paths import ordering
 from nozzlepath.paths.fall_line import (
     QUALITY,
     FallLineParams,
@@ -235,6 +237,11 @@ def test_chaining_takes_the_nearest_end_each_time(seed, n):
         assert got == pytest.approx(best, abs=1e-12)
         left.remove(k)
         here = s[k] if flip else e[k]
+
+
+def test_ordering_doctests():
+    result = doctest.testmod(ordering)
+    assert result.attempted > 0 and result.failed == 0
 
 
 def test_extrusion_is_the_bead_model_by_default_and_the_paper_on_request():

@@ -1,4 +1,4 @@
-"""`nozzlepath plan --pattern fall-line` and `--quality`: the preset, explicit flags winning, same bytes, bad options."""
+"""`nozzlepath plan --pattern fall-line` and `--quality`: the preset, explicit flags winning, bytes, bad options."""
 
 import json
 

@@ -22,7 +22,7 @@ GROWTH_BOUND_KB_PER_CALL = 2.0
 
 
 def _run(code: str, **env) -> str:
-    clean = {k: v for k, v in os.environ.items() if k not in ("NUMBA_THREADING_LAYER", "NUMBA_THREADING_LAYER_PRIORITY")}
+    clean = {k: v for k, v in os.environ.items() if k not in _threading._USER_VARS}
     out = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True,
                          env=dict(clean, **env), timeout=600)
     assert out.returncode == 0, out.stderr

@@ -12,7 +12,8 @@ until the opposite edge; the next pass is at v + dv. Where the nozzle does not r
 the pick rule is local (:mod:`nozzlepath.paths.pick`: those points do not set dv, fill lines cover
 them), and runs shorter than w are left out (counted). Every NL-point's XY is on the G-code's
 lattice (:mod:`nozzlepath.paths.rounding`) and its height is ``NLSurface.height_at`` there.
-Beyond the paper, every NL-line is checked against the NL-surface (:func:`line_deviation`); where it gouges or floats by more than tol the step is shortened
+Beyond the paper, every NL-line is checked against the NL-surface (:func:`line_deviation`);
+where it gouges or floats by more than tol the step is shortened
 (the sagitta grows with the square of the step, so by sqrt(tol / deviation)), down to a
 quarter of the grid spacing; a line still off by more than tol at that length crosses a jump
 of the C-space (a post entering the cone's rim or the block, where the Lipschitz bound between

@@ -180,6 +180,30 @@ def _joints(idx, start, end):
 
 
 @numba.njit(cache=True)
+def _row_span(py, dx, dy, l2, half):
+    """(lo, hi): the x offsets (from the segment's start) of the points at y offset ``py`` within ``half`` of the
+    segment from (0, 0) to (dx, dy) (``l2`` its squared length); lo > hi where there are none."""
+    lo, hi = np.inf, -np.inf
+    for cy, cx in ((py, 0.0), (py - dy, dx)):  # the round caps
+        r2 = half * half - cy * cy
+        if r2 >= 0.0:
+            s = math.sqrt(r2)
+            lo, hi = min(lo, cx - s), max(hi, cx + s)
+    if l2 > 0.0:  # the band: 0 <= t <= 1 and |distance from the line| <= half, each linear in x
+        a, b = -np.inf, np.inf
+        ln = math.sqrt(l2)
+        for coef, c0, c1 in ((dx, -py * dy, l2 - py * dy), (dy, py * dx - half * ln, py * dx + half * ln)):
+            if coef != 0.0:
+                u, v = c0 / coef, c1 / coef
+                a, b = max(a, min(u, v)), min(b, max(u, v))
+            elif not (c0 <= 0.0 <= c1):
+                a, b = np.inf, -np.inf
+        if a <= b:
+            lo, hi = min(lo, a), max(hi, b)
+    return lo, hi
+
+
+@numba.njit(cache=True)
 def _rasterise(seg, width, height, prev_dir, next_dir, spacing, top, owner, touched, first):
     """Raise ``top`` (ny, nx) to each bead's top over the nodes it covers; ``owner`` gets the bead index,
     ``touched[k]`` whether bead k covers any node.
@@ -204,7 +228,14 @@ def _rasterise(seg, width, height, prev_dir, next_dir, spacing, top, owner, touc
         i1 = min(int(math.floor((max(y0, y1) + half) / spacing)), ny - 1)
         for i in range(i0, i1 + 1):
             py = i * spacing - y0
-            for j in range(j0, j1 + 1):
+            lo, hi = _row_span(py, dx, dy, l2, half)
+            if lo > hi:
+                continue
+            # The nodes of this row within half a width of the segment, one node of slack each side: a long
+            # diagonal costs its band, not its bounding box.
+            ja = max(j0, int(math.ceil((x0 + lo) / spacing)) - 1)
+            jb = min(j1, int(math.floor((x0 + hi) / spacing)) + 1)
+            for j in range(ja, jb + 1):
                 px = j * spacing - x0
                 t = (px * dx + py * dy) / l2
                 if t < 0.0:

@@ -34,6 +34,7 @@ import tempfile
 import numpy as np
 
 import nozzlepath
+from nozzlepath.cli.printer_args import travel_leg_mm, travel_z_weight
 from nozzlepath.cspace.nozzle import Nozzle
 from nozzlepath.gcode.motion import estimate_gcode
 from nozzlepath.gcode.printer import MotionLimits, builtin_printer
@@ -121,9 +122,10 @@ def prusa_gcode(zmap_path: str, work: str, prusa: str) -> str:
 
 def nozzlepath_gcode(zmap_path: str, printer_name: str, straight: bool) -> str:
     printer = builtin_printer(printer_name)
-    xy = min(printer.travel_feed_mm_min / 60, printer.limits.max_velocity_mm_s)
-    weight = 0.0 if straight else xy / printer.limits.max_feed_mm_s[2]
-    tp = plan(load_zmap(zmap_path), Nozzle(), PlanParams(clearance_mm=printer.z_hop_mm, travel_z_weight=weight))
+    weight = 0.0 if straight else travel_z_weight(printer, printer.travel_feed_mm_min)
+    leg = travel_leg_mm(printer, printer.travel_feed_mm_min)
+    tp = plan(load_zmap(zmap_path), Nozzle(), PlanParams(clearance_mm=printer.z_hop_mm, travel_z_weight=weight,
+                                                         travel_leg_mm=leg))
     machine = MachineParams(travel_feed_mm_min=printer.travel_feed_mm_min, retract_mm=printer.retract_mm,
                             retract_feed_mm_min=printer.retract_feed_mm_min)
     machine = MachineParams(**{**machine.__dict__, "offset_mm": centred_offset_mm(tp, printer)})

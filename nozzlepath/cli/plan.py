@@ -24,6 +24,7 @@ from .printer_args import (
     machine_for_printer,
     printer_from_args,
     printer_inputs,
+    travel_leg_mm,
     travel_report,
     travel_z_weight,
 )
@@ -160,6 +161,7 @@ def _params(args):
         clearance_mm=args.clearance if args.clearance is not None else clearance_default_mm(
             printer_from_args(args), _P.clearance_mm),
         travel_z_weight=travel_z_weight(printer_from_args(args), args.travel_feed),
+        travel_leg_mm=travel_leg_mm(printer_from_args(args), args.travel_feed),
         perimeters=not args.no_perimeters,
     )
     extrusion = ExtrusionParams(model=model, flow=args.flow, bead_height_mm=bead_height)

@@ -46,6 +46,15 @@ def travel_z_weight(printer: PrinterProfile | None, travel_feed_mm_min: float) -
     return xy / lim.max_feed_mm_s[2]
 
 
+def travel_leg_mm(printer: PrinterProfile | None, travel_feed_mm_min: float) -> float:
+    """What starting and stopping a travel leg costs on ``printer``, in mm of XY travel (v^2 / a); 0 without one."""
+    if printer is None or not travel_feed_mm_min > 0:
+        return 0.0
+    lim = printer.limits
+    xy = min(travel_feed_mm_min / 60.0, lim.max_velocity_mm_s, lim.max_feed_mm_s[0], lim.max_feed_mm_s[1])
+    return xy * xy / lim.accel_mm_s2
+
+
 def machine_for_printer(machine, printer: PrinterProfile | None, *, retract_given: bool, offset_given: bool,
                         toolpath=None):
     """``machine`` with the printer's retraction (unless given) and, with a toolpath, the part centred on its bed."""

@@ -439,7 +439,8 @@ def plan(surface, nozzle: Nozzle | None = None, params: PlanParams | None = None
     travels = [approach(passes[0].points[0], safe_z)]
     for p, q in zip(passes[:-1], passes[1:], strict=True):
         travels.append(route_between(nls, p.points[-1], q.points[0], params.clearance_mm,
-                                     z_weight=params.travel_z_weight, printed=beads))
+                                     z_weight=params.travel_z_weight, leg_mm=params.travel_leg_mm,
+                                     printed=beads))
     travels.append(lift_off(passes[-1].points[-1], safe_z))
     return Toolpath(
         passes=tuple(passes), travels=tuple(travels), params=params, extrusion=extrusion,

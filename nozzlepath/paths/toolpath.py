@@ -86,6 +86,9 @@ class PlanParams:
         Cost of 1 mm of Z travel in mm of XY travel (>= 0; a printer's XY speed over its Z speed):
         a travel goes around the part instead of over it where that is cheaper
         (:func:`nozzlepath.paths.travel.route_between`). 0: always straight over.
+    travel_leg_mm : float
+        Cost of starting and stopping each straight piece of a travel, in mm of XY travel (>= 0; a
+        printer's v^2 / a), so that a route of many short legs is not taken for a small saving.
     """
 
     width_mm: float = 0.45
@@ -99,6 +102,7 @@ class PlanParams:
     reach_tol_mm: float | None = None
     perimeters: bool = True
     travel_z_weight: float = 0.0
+    travel_leg_mm: float = 0.0
 
     def __post_init__(self):
         s = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
@@ -112,6 +116,7 @@ class PlanParams:
         s("allow_unprintable", _flag("allow_unprintable", self.allow_unprintable))
         s("perimeters", _flag("perimeters", self.perimeters))
         s("travel_z_weight", number("travel_z_weight", self.travel_z_weight, low=0.0))
+        s("travel_leg_mm", number("travel_leg_mm", self.travel_leg_mm, low=0.0))
         s("clearance_mm", number("clearance_mm", self.clearance_mm, low=0.0))
         if self.reach_tol_mm is not None:
             s("reach_tol_mm", number("reach_tol_mm", self.reach_tol_mm, low=0.0, low_open=True))

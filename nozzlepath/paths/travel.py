@@ -45,7 +45,7 @@ def lift_off(last_mm, safe_z_mm: float) -> np.ndarray:
 AROUND_MARGIN_MM = 2.0
 
 
-def route_between(nls: NLSurface, a_mm, b_mm, clearance_mm: float, *, z_weight: float = 0.0,
+def route_between(nls: NLSurface, a_mm, b_mm, clearance_mm: float, *, z_weight: float = 0.0, leg_mm: float = 0.0,
                   printed: NLSurface | None = None) -> np.ndarray:
     """The cheaper collision-free travel a -> b: straight over the part, or around it (either way).
 
@@ -54,7 +54,9 @@ def route_between(nls: NLSurface, a_mm, b_mm, clearance_mm: float, *, z_weight: 
     (:func:`safe_height_mm`: the exact supremum along the leg plus ``clearance_mm``), with vertical
     moves at the corners, so a travel lifts only as high as the C-space along its own legs needs.
     The cost is the XY length plus ``z_weight`` times the Z travel (``z_weight`` = XY speed over Z
-    speed: the time in units of XY travel); 0 keeps the straight travel of :func:`travel_between`.
+    speed: the time in units of XY travel) plus ``leg_mm`` for every straight piece (what starting
+    and stopping it costs, in mm of XY travel); ``z_weight`` 0 keeps the straight travel of
+    :func:`travel_between`.
     Returns an (m, 3) polyline (mm) from a to b.
     """
     also = {} if printed is None else {"printed": printed}
@@ -64,19 +66,19 @@ def route_between(nls: NLSurface, a_mm, b_mm, clearance_mm: float, *, z_weight: 
     x0, x1, y0, y1 = nls.zmap.extent_mm
     m = AROUND_MARGIN_MM
     box = (x0 - m, y0 - m, x1 + m, y1 + m)
-    best, best_cost = straight, _route_cost(straight, z_weight)
+    best, best_cost = straight, _route_cost(straight, z_weight, leg_mm)
     for waypoints in _around(box, a_mm, b_mm):
         route = _legs(nls, a_mm, b_mm, waypoints, clearance_mm, also)
-        cost = _route_cost(route, z_weight)
+        cost = _route_cost(route, z_weight, leg_mm)
         if cost < best_cost - 1e-9:
             best, best_cost = route, cost
     return best
 
 
-def _route_cost(route: np.ndarray, z_weight: float) -> float:
+def _route_cost(route: np.ndarray, z_weight: float, leg_mm: float = 0.0) -> float:
     with np.errstate(over="ignore", invalid="ignore"):  # heights out of float range: inf, refused when written
         d = np.diff(route, axis=0)
-        return float(np.hypot(d[:, 0], d[:, 1]).sum() + z_weight * np.abs(d[:, 2]).sum())
+        return float(np.hypot(d[:, 0], d[:, 1]).sum() + z_weight * np.abs(d[:, 2]).sum() + leg_mm * len(d))
 
 
 def _perimeter_t(box, p) -> float:

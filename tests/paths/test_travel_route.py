@@ -74,3 +74,10 @@ def test_plan_reports_less_z_travel_with_the_weight():
     flat = travel_report(plan(zm, params=PlanParams()).travels)
     routed = travel_report(plan(zm, params=PlanParams(travel_z_weight=20.0)).travels)
     assert routed["z_travel_mm"] <= flat["z_travel_mm"] and routed["lifts"] >= 1
+
+
+def test_a_dear_start_and_stop_of_each_leg_keeps_the_straight_travel(dome):
+    a, b = _ends(dome, (40.0, 20.0), (0.0, 20.45))
+    straight = travel_between(dome, a, b, 0.4)
+    assert len(route_between(dome, a, b, 0.4, z_weight=20.0, leg_mm=0.0)) > 4
+    np.testing.assert_array_equal(route_between(dome, a, b, 0.4, z_weight=20.0, leg_mm=100.0), straight)

@@ -6,8 +6,9 @@ Target (issue 4): a 100k-move file simulates in a few seconds. Each synthetic ro
 zigzag raster over the shared dome (401 x 401 nodes, 0.1 mm): lines 0.45 mm apart, split into
 segments of equal length so that the file holds the requested number of extruding moves, with the
 nozzle tip on the surface, absolute E. "read" is :func:`read_gcode` (Python, per line), "beads" the
-bead geometry and the numba rasteriser alone (compiled before timing), "simulate" the whole
-:func:`simulate` (beads and metrics); "total" = read + simulate, what the CLI spends. A ``--gcode``
+bead geometry and the numba rasteriser alone (compiled before timing), "collisions" the collision check
+and over-fill alone (:func:`nozzlepath.sim.collision.check_collisions`, default nozzle), "simulate" the whole
+:func:`simulate` (beads, metrics and the check); "total" = read + simulate, what the CLI spends. A ``--gcode``
 row times a given file (e.g. PrusaSlicer output) the same way.
 """
 
@@ -27,9 +28,11 @@ if ROOT not in sys.path:
 import numpy as np  # noqa: E402
 from _machine import print_machine  # noqa: E402
 
+from nozzlepath.cspace.nozzle import Nozzle  # noqa: E402
 from nozzlepath.gcode.read import read_gcode  # noqa: E402
 from nozzlepath.paths.bead import bead_area_mm2  # noqa: E402
-from nozzlepath.sim.simulate import SimulationParams, beads_from_moves, rasterise, simulate  # noqa: E402
+from nozzlepath.sim.collision import check_collisions  # noqa: E402
+from nozzlepath.sim.simulate import SimulationParams, beads_from_moves, rasterise, shift_mm, simulate  # noqa: E402
 from nozzlepath.surface.zmap import load_zmap  # noqa: E402
 
 SURFACE = os.path.join(ROOT, "examples", "dome.npy")
@@ -69,9 +72,11 @@ def time_file(path, zmap, params):
     beads = beads_from_moves(moves, params)
     rasterise(beads, zmap)
     t2 = time.perf_counter()
-    simulate(moves, zmap, params)
+    check_collisions(moves, beads, zmap.shape, zmap.spacing_mm, shift_mm(params), Nozzle())
     t3 = time.perf_counter()
-    return moves, t1 - t0, t2 - t1, t3 - t2
+    simulate(moves, zmap, params)
+    t4 = time.perf_counter()
+    return moves, t1 - t0, t2 - t1, t3 - t2, t4 - t3
 
 
 def main(argv=None) -> int:
@@ -103,10 +108,10 @@ def main(argv=None) -> int:
             gp = SimulationParams(offset_mm=(ox, oy), z_offset_mm=args.z_offset)
             rows.append((os.path.basename(args.gcode), os.path.getsize(args.gcode), *time_file(args.gcode, gz, gp)))
     print(f"{'file':<28} {'MB':>6} {'moves':>8} {'extruding':>9} {'read s':>7} {'beads s':>8} "
-          f"{'simulate s':>10} {'total s':>8}")
-    for name, size, moves, t_read, t_beads, t_sim in rows:
+          f"{'collisions s':>12} {'simulate s':>10} {'total s':>8}")
+    for name, size, moves, t_read, t_beads, t_coll, t_sim in rows:
         print(f"{name:<28} {size / 1e6:>6.1f} {len(moves):>8} {int(moves.extruding.sum()):>9} {t_read:>7.2f} "
-              f"{t_beads:>8.2f} {t_sim:>10.2f} {t_read + t_sim:>8.2f}")
+              f"{t_beads:>8.2f} {t_coll:>12.2f} {t_sim:>10.2f} {t_read + t_sim:>8.2f}")
     return 0
 
 

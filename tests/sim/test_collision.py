@@ -220,7 +220,7 @@ def test_penetration_matches_a_brute_force_over_nodes_and_dense_samples(seed, no
                                     Nozzle(block_size_mm=(20.0, 16.0), block_height_mm=3.0)])
 def test_prusaslicer_planar_files_are_clean(name, gcode, offset, z_offset, nozzle):
     """PrusaSlicer 2.5.0, 0.2 mm layers, no Z lift: travels graze the layer they print; post_prusa.gcode is a
-    2 x 2 x 5 mm post on a 10 x 10 x 1 mm plate (made like the others by tests/data/make_prusa_gcode.py)."""
+    2 x 2 x 5 mm post on a 10 x 10 x 1 mm plate (made by tests/data/make_prusa_gcode.py)."""
     zm = ZMap(np.load(os.path.join(DATA, f"{name}.npy")), 0.1)
     r = simulate(read_gcode(os.path.join(DATA, gcode)), zm, SimulationParams(offset_mm=offset, z_offset_mm=z_offset),
                  nozzle=nozzle)

@@ -330,3 +330,11 @@ def test_cli_bad_collision_flags_exit_2_without_output(tmp_path, capsys, flag, v
     report = tmp_path / "r.json"
     assert main(["simulate", str(g), "--surface", str(surface), "--json", str(report), flag, value]) == 2
     assert message in capsys.readouterr().err and not report.exists()
+
+
+def test_beads_too_far_apart_for_the_check_grid_are_refused_naming_the_size():
+    w = Writer()
+    w.bead((1.0, 1.0, 0.2), (2.0, 1.0, 0.2))
+    w.bead((900.0, 900.0, 0.2), (901.0, 900.0, 0.2))  # 900 mm apart: 81 M nodes at 0.1 mm
+    with pytest.raises(ParameterError, match="collision check's grid"):
+        run(w)

@@ -24,7 +24,8 @@ from tqdm import tqdm
 from ..checks import number
 from ..cspace.nlsurface import nl_surface
 from ..cspace.nozzle import Nozzle
-from ..errors import ParameterError, SurfaceError
+from ..cspace.printability import check_printability
+from ..errors import ParameterError, SurfaceError, UnprintableError
 from ..surface.zmap import ZMap
 from .bead import extrusion_spacing_mm
 from .body import LayerPlan, Staircase, infill_area, layer_runs, perimeter_rings, planar_travel, polygons, region
@@ -195,16 +196,25 @@ def slice_part(zmap: ZMap, nozzle: Nozzle | None = None, params: SliceParams | N
     bar = tqdm(total=len(tops) + n, unit="layer", desc="slice", file=sys.stderr,
                disable=not (progress and sys.stderr.isatty()))
 
-    # The shells first as far as the C-space goes: an unprintable top is refused before any other work.
-    nls = {j: nl_surface(shell_zmap(zmap, stair, j), nozzle) for j in range(n, 0, -1)}
-    shell_plans, spacing, printable, unreachable = {}, {}, True, 0.0
+    # The top's printability first: an unprintable top is refused before any other work.
+    check = check_printability(nl_surface(zmap, nozzle), params.reach_tol_mm or params.tol_mm, suggest_nozzle=False)
+    if not check.printable and not params.allow_unprintable:
+        raise UnprintableError(check.summary(), check)
+    nls, shell_plans, spacing = {}, {}, {}
     cap = float(extrusion_spacing_mm(lp.width_mm, stair.skin_mm))
-    for j in range(n, 0, -1):
+    for j in range(1, n + 1):
+        # Shell j lies on S_j, raised where the nozzle could not reach the shell below (whose beads then stand
+        # on its NL-surface, above S_{j-1}) to a shell height above them: its C-space covers all printed before.
+        surface = shell_zmap(zmap, stair, j)
+        if j > 1:
+            raised = np.where(zmap.mask, np.fmax(surface.z, nls[j - 1].z_nl + stair.skin_mm), np.nan)
+            surface = ZMap(raised, zmap.spacing_mm, zmap.origin_mm)
+        nls[j] = nl_surface(surface, nozzle)
         angle = params.shell_angle_deg(j)
         pp = PlanParams(width_mm=lp.width_mm, lambda_max_mm=params.lambda_max_mm, tol_mm=params.tol_mm,
                         angle_deg=angle, pattern="zigzag",
                         pick_schedule_mm=pick_schedule(zmap, angle, lp.width_mm, lp.perimeters, cap),
-                        allow_unprintable=params.allow_unprintable or j < n, clearance_mm=params.z_hop_mm,
+                        allow_unprintable=True, clearance_mm=params.z_hop_mm,
                         reach_tol_mm=params.reach_tol_mm, perimeters=False)
         if j == n and params.top_pattern == "fall-line":
             from .fall_line import plan_top
@@ -217,8 +227,7 @@ def slice_part(zmap: ZMap, nozzle: Nozzle | None = None, params: SliceParams | N
             tp = plan(nls[j], params=pp)
             spacing[j] = cap
         shell_plans[j] = [p.points for p in tp.passes]
-        if j == n:
-            printable, unreachable = tp.printable, tp.unreachable_fraction
+    printable, unreachable = check.printable, check.unreachable_fraction
 
     join = _Joiner(params.z_hop_mm)
     pos = np.array(zmap.origin_mm, dtype=float)

@@ -162,6 +162,18 @@ def default_bead_height_mm(nls: NLSurface, width_mm: float) -> float:
     return float(bead_height_mm(area, width_mm))
 
 
+def _chords_leave_room(geom: BandGeometry, params: TuneParams) -> None:
+    """InfeasibleError where the chords' error along the feed alone takes a band's whole scallop budget."""
+    over = np.flatnonzero(geom.has_part & (_chord_pv(geom) >= params.scallop_mm))
+    if over.size:
+        b = int(over[0])
+        raise InfeasibleError(
+            f"scallop: in band {b} the chords along the feed alone leave {_chord_pv(geom)[b]:.4f} mm (the planner's "
+            f"--tol {params.tol_mm:g} mm on either side of a surface whose curvature changes sign within two bead "
+            f"widths), at least the --scallop {params.scallop_mm:g} mm asked at any pick spacing; raise --scallop or "
+            f"lower --tol", "scallop")
+
+
 def _chord_pv(geom: BandGeometry) -> np.ndarray:
     """(n_bands,) mm of the scallop that the chords along the feed take (none where not measured)."""
     return np.zeros(geom.n_bands) if geom.feed_chord_pv_mm is None else geom.feed_chord_pv_mm
@@ -352,6 +364,7 @@ def tune(nls: NLSurface, params: TuneParams | None = None, *, progress: bool = F
                              params.scallop_percentile, tol_mm=params.tol_mm,
                              scallop_window_mm=SCALLOP_WINDOW_WIDTHS * params.width_mm)
         try:
+            _chords_leave_room(geom, params)
             sol = model.solve(model_data(geom, perim, params, bead_h))
         except InfeasibleError as exc:
             candidates.append(Candidate(float(angle), None, exc.constraint, str(exc)))

@@ -71,3 +71,9 @@ def test_missed_tolerance_exits_4_naming_it(terrain, tmp_path, capsys):
     assert code == EXIT_TOLERANCES_NOT_MET == 4 and d["tolerances_met"] is False
     assert "tolerances not met on the planned output: scallop_mm" in err and "% over" in err
     assert (tmp_path / "t.gcode").exists()  # written, and said to miss
+
+
+def test_chords_taking_the_whole_budget_are_named(terrain, capsys):
+    assert main([str(terrain), "--scallop", "0.015", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "the chords along the feed alone leave" in err and "lower --tol" in err

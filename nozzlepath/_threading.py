@@ -48,6 +48,9 @@ def serialized(kernel):
     return launch
 
 
+choose_layer()  # at import, so a kernel module that imports this module has set the layer before any launch
+
+
 def describe() -> str:
     """'workqueue, 2 threads': the layer numba runs (or will start, and who chose it) and the kernels' threads."""
     choose_layer()

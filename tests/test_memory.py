@@ -8,9 +8,11 @@ default and a crash (a layer that aborts) cannot take pytest down with it.
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import numba
 import pytest
@@ -116,6 +118,20 @@ def test_python_threads_and_forked_children_can_launch_kernels():
         print(all(res), p.exitcode, q.get() if p.exitcode == 0 else None)
     """
     assert _run(code) == "True 0 True"
+
+
+def test_every_parallel_kernel_is_serialized():
+    # a parallel=True kernel that bypasses _threading.serialized could launch first (numba would pick TBB) or
+    # concurrently from two Python threads (workqueue aborts the process)
+    root = Path(_threading.__file__).parent
+    unwrapped = []
+    for path in sorted(root.rglob("*.py")):
+        lines = path.read_text(encoding="utf-8").splitlines()
+        for k, line in enumerate(lines):
+            parallel = re.match(r"\s*@numba\.(njit|jit)\(.*parallel\s*=\s*True", line)
+            if parallel and lines[k - 1].strip() != "@serialized":
+                unwrapped.append(f"{path.relative_to(root)}:{k + 1}")
+    assert unwrapped == []
 
 
 def test_describe_names_layer_and_threads():

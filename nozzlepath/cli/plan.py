@@ -177,9 +177,6 @@ def _params(args):
 
 
 def run(args) -> int:
-    from ..gcode.write import render_gcode
-    from ..paths.planner import plan
-
     plan_params, extrusion, machine = params_from_args(args)
     printer = printer_from_args(args)
     require_suffix(args.output, ".gcode", "-o/--output")
@@ -190,6 +187,9 @@ def run(args) -> int:
     check_outputs(inputs, outputs)
     zmap = surface_from_args(args)
     nozzle = nozzle_from_args(args)
+    from ..gcode.write import render_gcode  # numba: loaded once every argument is checked
+    from ..paths.planner import plan
+
     try:
         toolpath = plan(zmap, nozzle, plan_params, extrusion=extrusion, progress=not args.quiet)
     except ParameterError as exc:  # a value only the surface shows to be out of range

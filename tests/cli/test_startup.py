@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -70,9 +71,13 @@ def test_verb_argument_error_loads_no_numba(verb):
     assert r["loaded"] == []
 
 
-def test_bad_value_is_refused_before_any_kernel(tmp_path):
-    surface = tmp_path / "s.npy"
-    surface.write_bytes(b"not an array")
-    r = _probe(["check", str(surface), "--tol", "-1"])
-    assert r["code"] == 2 and "tol" in r["stderr"]
+@pytest.mark.parametrize("argv, flag", [
+    (["check", "{dome}", "--tol", "-1"], "tol"),
+    (["ito", "{dome}", "-o", "{tmp}/nl.txt"], "--output"),
+])  # plan's value checks still import numba: its parameters need paths.fall_line.QUALITY
+def test_bad_value_is_refused_before_any_kernel(tmp_path, argv, flag):
+    dome = Path(__file__).resolve().parents[2] / "examples" / "dome.npy"
+    r = _probe([a.format(dome=dome, tmp=tmp_path) for a in argv])
+    assert r["code"] == 2 and flag in r["stderr"], r["stderr"]
     assert "numba" not in r["loaded"]
+    assert list(tmp_path.iterdir()) == []

@@ -6,7 +6,7 @@ import sys
 
 from ..errors import ParameterError
 from ..fileio import check_outputs, json_bytes, png_bytes, read_input, write_outputs
-from ..paths.toolpath import EXTRUSION_MODELS, PATTERNS, ExtrusionParams, MachineParams, PlanParams
+from ..paths.toolpath import EXTRUSION_MODELS, PATTERNS, QUALITY, ExtrusionParams, MachineParams, PlanParams
 from .common import (
     EXIT_OK,
     add_nozzle_args,
@@ -145,8 +145,6 @@ def params_from_args(args):
 
 
 def _params(args):
-    from ..paths.fall_line import QUALITY
-
     pick = lambda value, key, plain: value if value is not None else (QUALITY[key] if args.quality else plain)  # noqa: E731
     pattern = pick(args.pattern, "pattern", _P.pattern)
     fall = pattern == "fall-line"

@@ -32,7 +32,6 @@ from __future__ import annotations
 import math
 import sys
 from dataclasses import dataclass
-from types import MappingProxyType
 
 import numba
 import numpy as np
@@ -54,13 +53,8 @@ from .printed import printed_surface
 from .raster import perimeter_loops
 from .rounding import snap
 from .streamlines import MIN_TURN_COS, evenly_spaced_streamlines
-from .toolpath import ExtrusionParams, Pass, PlanParams, Toolpath
+from .toolpath import QUALITY, ExtrusionParams, Pass, PlanParams, Toolpath
 from .travel import approach, lift_off
-
-#: The quality preset (``plan --quality``, :func:`plan_top`'s defaults): fall-line paths of a thin bead
-#: (0.1 mm, so gaps up to w - h = 0.35 mm at the default 0.45 mm width) at a 3 um chord tolerance: on the
-#: shared surfaces the chord's sag is then the largest error left (README, planner section).
-QUALITY = MappingProxyType({"pattern": "fall-line", "tol_mm": 0.003, "bead_height_mm": 0.1})
 
 #: Most path length (mm) the pattern may lay: a 200 x 200 mm top at 20 um gaps; more is a unit slip.
 MAX_PATH_LENGTH_MM = 2.0e6

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from types import MappingProxyType
 
 import numpy as np
 
@@ -18,6 +19,11 @@ from ..tolerances import LENGTH_EPS_MM
 
 PATTERNS = ("oneway", "zigzag", "fall-line")
 EXTRUSION_MODELS = ("paper", "bead")
+#: The quality preset (``plan --quality``, :func:`nozzlepath.paths.fall_line.plan_top`'s defaults): fall-line
+#: paths of a thin bead (0.1 mm, so gaps up to w - h = 0.35 mm at the default 0.45 mm width) at a 3 um chord
+#: tolerance: on the shared surfaces the chord's sag is then the largest error left (README, planner section).
+#: Here, beside the parameters, so the CLI reads it without loading the fall-line kernels.
+QUALITY = MappingProxyType({"pattern": "fall-line", "tol_mm": 0.003, "bead_height_mm": 0.1})
 DEFAULT_BEAD_HEIGHT_MM = 0.2
 
 

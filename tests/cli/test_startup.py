@@ -74,7 +74,9 @@ def test_verb_argument_error_loads_no_numba(verb):
 @pytest.mark.parametrize("argv, flag", [
     (["check", "{dome}", "--tol", "-1"], "tol"),
     (["ito", "{dome}", "-o", "{tmp}/nl.txt"], "--output"),
-])  # plan's value checks still import numba: its parameters need paths.fall_line.QUALITY
+    (["plan", "{dome}", "-o", "{tmp}/d.gcode", "--width", "-1"], "--width"),
+    (["plan", "{dome}", "-o", "{tmp}/d.txt"], "--output"),
+])
 def test_bad_value_is_refused_before_any_kernel(tmp_path, argv, flag):
     dome = Path(__file__).resolve().parents[2] / "examples" / "dome.npy"
     r = _probe([a.format(dome=dome, tmp=tmp_path) for a in argv])

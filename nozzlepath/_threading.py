@@ -38,7 +38,7 @@ def choose_layer() -> None:
 def serialized(kernel):
     """Wrap a ``parallel=True`` dispatcher: the layer is chosen before its launch, and launches take turns."""
 
-    @functools.wraps(kernel)
+    @functools.wraps(kernel, updated=())  # name and docstring; not the dispatcher's own state
     def launch(*args):
         with _LOCK:
             choose_layer()

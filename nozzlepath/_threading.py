@@ -1,10 +1,10 @@
 """numba's threading layer for nozzlepath's parallel kernels: chosen once, here, before the first parallel launch.
 
 Default ``workqueue`` (numba's own pthreads pool, present with every numba): the other layers were measured to
-fail a long-running process or a shared machine (README, "Threading"):
+fail a long-running process or a shared machine (README, "Start-up, threads and memory"):
 
-- ``tbb`` (picked by numba wherever a system libtbb12 exists) leaks about 7 KB per parallel launch, about 70 KB
-  per ``nl_surface`` (numba issue 10225); the training environments grew by 90 MB over 200,000 steps.
+- ``tbb`` (picked by numba wherever a system libtbb12 exists) leaks about 7 KB per parallel launch, 70-86 KB
+  per ``nl_surface`` (numba issue 10225); an environment grew by 72 MB over 200,000 steps.
 - ``omp`` (GNU libgomp) aborts a forked child that launches a kernel, and its spinning threads slowed the
   pyramids 50x on a busy 2-core machine.
 

@@ -76,6 +76,8 @@ def add_parser(sub):
                    help="raster direction of the top shell; the shells below alternate by 90 (default 0)")
     s.add_argument("--top-pattern", choices=TOP_PATTERNS, default=_P.top_pattern,
                    help=f"pattern of the top shell (default {_P.top_pattern})")
+    s.add_argument("--top-tol", type=float, default=_P.top_tol_mm, metavar="MM",
+                   help=f"chord sagitta and line check of the fall-line top shell (default {_P.top_tol_mm})")
     s.add_argument("--lambda-max", type=float, default=_P.lambda_max_mm, metavar="MM",
                    help=f"largest step between NL-points on a shell (default {_P.lambda_max_mm})")
     s.add_argument("--tol", type=float, default=_P.tol_mm, metavar="MM",
@@ -112,8 +114,8 @@ _FLAGS = {"first_layer_height_mm": "--first-layer-height", "layer_height_mm": "-
           "skin_layers": "--skin-layers", "skin_height_mm": "--skin-height", "min_bead_height_mm": "--min-bead-height",
           "max_bead_height_mm": "--max-bead-height", "width_mm": "--width", "perimeters": "--perimeters",
           "infill_density_pct": "--infill-density", "bottom_layers": "--bottom-layers",
-          "support_layers": "--support-layers", "lambda_max_mm": "--lambda-max", "tol_mm": "--tol",
-          "reach_tol_mm": "--reach-tol", "skin_angle_deg": "--skin-angle", "z_hop_mm": "--z-hop",
+          "support_layers": "--support-layers", "lambda_max_mm": "--lambda-max", "top_tol_mm": "--top-tol",
+          "tol_mm": "--tol", "reach_tol_mm": "--reach-tol", "skin_angle_deg": "--skin-angle", "z_hop_mm": "--z-hop",
           "feed_mm_min": "--feed", "travel_feed_mm_min": "--travel-feed", "retract_mm": "--retract",
           "z_offset_mm": "--z-offset", "layer heights": "--layer-height/--first-layer-height"}
 
@@ -137,6 +139,7 @@ def params_from_args(args, printer) -> tuple[SliceParams, MachineParams]:
                            support_layers=args.support_layers)
         params = SliceParams(stair=stair, layers=layers, lambda_max_mm=args.lambda_max, tol_mm=args.tol,
                              reach_tol_mm=args.reach_tol, skin_angle_deg=args.skin_angle, top_pattern=args.top_pattern,
+                             top_tol_mm=args.top_tol,
                              allow_unprintable=args.allow_unprintable, z_hop_mm=hop)
         machine = MachineParams(feed_mm_min=args.feed, travel_feed_mm_min=args.travel_feed,
                                 retract_mm=args.retract if args.retract is not None else _M.retract_mm,

@@ -224,6 +224,8 @@ def _raster_over(fill, box, zm, angle: float, spacing: float) -> list[np.ndarray
     y = zm.origin_mm[1] + (ii + box[0].start) * h
     c, s = math.cos(angle), math.sin(angle)
     u, v = x * c + y * s, -x * s + y * c
+    (x_lo, y_lo), (ny, nx) = zm.origin_mm, zm.shape
+    x_hi, y_hi = x_lo + (nx - 1) * h, y_lo + (ny - 1) * h
     out = []
     for vk in np.arange(v.min(), v.max() + 1e-9, spacing) if v.size else ():
         uu = np.arange(u.min() - h, u.max() + h + 1e-9, 0.5 * h)
@@ -231,6 +233,7 @@ def _raster_over(fill, box, zm, angle: float, spacing: float) -> list[np.ndarray
         gi = np.rint((py - zm.origin_mm[1]) / h).astype(np.intp) - box[0].start
         gj = np.rint((px - zm.origin_mm[0]) / h).astype(np.intp) - box[1].start
         ok = (gi >= 0) & (gj >= 0) & (gi < fill.shape[0]) & (gj < fill.shape[1])
+        ok &= (px >= x_lo) & (px <= x_hi) & (py >= y_lo) & (py <= y_hi)  # on the grid: the design's bilinear exists
         inside = np.zeros(uu.shape, dtype=np.int8)
         inside[ok] = fill[gi[ok], gj[ok]]
         flips = np.diff(np.concatenate(([0], inside, [0])))

@@ -29,6 +29,8 @@ from ..errors import ParameterError, SurfaceError, UnprintableError
 from ..surface.zmap import ZMap
 from .bead import extrusion_spacing_mm
 from .body import LayerPlan, Staircase, infill_area, layer_runs, perimeter_rings, planar_travel, polygons, region
+from .fall_line import QUALITY, plan_top
+from .laid import ride_laid
 from .planner import plan
 from .runs import FEATURES, Run, polyline_mm
 from .shells import BeadRule, pick_schedule, shell_runs, shell_zmap
@@ -56,7 +58,10 @@ class SliceParams:
     skin_angle_deg : float
         Raster direction of the top shell; the shells below alternate by 90 degrees.
     top_pattern : str
-        Pattern of the top shell (:data:`TOP_PATTERNS`).
+        Pattern of the top shell (:data:`TOP_PATTERNS`); default fall-line, the smoother top (README, slice).
+    top_tol_mm : float
+        Chord and line-check tolerance of the fall-line top shell (> 0); default the quality preset's
+        (:data:`nozzlepath.paths.fall_line.QUALITY`). The raster top and the inner shells use ``tol_mm``.
     allow_unprintable : bool
         Print the shells on their NL-surfaces even where the nozzle cannot reach the design.
     z_hop_mm : float
@@ -69,7 +74,8 @@ class SliceParams:
     tol_mm: float = 0.01
     reach_tol_mm: float | None = None
     skin_angle_deg: float = 0.0
-    top_pattern: str = "raster"
+    top_pattern: str = "fall-line"
+    top_tol_mm: float = QUALITY["tol_mm"]
     allow_unprintable: bool = False
     z_hop_mm: float = 0.4
 
@@ -82,6 +88,7 @@ class SliceParams:
         if self.reach_tol_mm is not None:
             s("reach_tol_mm", number("reach_tol_mm", self.reach_tol_mm, low=0.0, low_open=True))
         s("skin_angle_deg", number("skin_angle_deg", self.skin_angle_deg))
+        s("top_tol_mm", number("top_tol_mm", self.top_tol_mm, low=0.0, low_open=True))
         if self.top_pattern not in TOP_PATTERNS:
             raise ParameterError(f"top_pattern must be one of {TOP_PATTERNS}, got {self.top_pattern!r}")
         if not isinstance(self.allow_unprintable, bool):
@@ -121,6 +128,7 @@ class SlicedPart:
     printable: bool
     unreachable_fraction: float
     clamped_segments: int
+    raised_segments: int
     params: SliceParams
     passes: tuple = field(repr=False)
 
@@ -217,10 +225,9 @@ def slice_part(zmap: ZMap, nozzle: Nozzle | None = None, params: SliceParams | N
                         allow_unprintable=True, clearance_mm=params.z_hop_mm,
                         reach_tol_mm=params.reach_tol_mm, perimeters=False)
         if j == n and params.top_pattern == "fall-line":
-            from .fall_line import plan_top
-
             # Streamlines at most w - h apart (the beads' flat tops overlap): that gap is the strip each fills.
-            tp = plan_top(nls[j], dataclasses.replace(pp, pattern="fall-line", pick_schedule_mm=None),
+            tp = plan_top(nls[j], dataclasses.replace(pp, pattern="fall-line", pick_schedule_mm=None,
+                                                      tol_mm=params.top_tol_mm),
                           extrusion=ExtrusionParams(model="bead", bead_height_mm=stair.skin_mm))
             spacing[j] = lp.width_mm - stair.skin_mm
         else:
@@ -246,13 +253,17 @@ def slice_part(zmap: ZMap, nozzle: Nozzle | None = None, params: SliceParams | N
     outline = region(zmap, np.ones(zmap.shape))
     rings = [xy for poly in polygons(outline) for xy, _ in perimeter_rings(poly, lp.width_mm, lp.perimeters)]
     fill = infill_area(outline, lp.width_mm, lp.perimeters)
-    clamped = 0
+    clamped = raised = 0
     for j in range(1, n + 1):
         rule = BeadRule(zmap, stair, tops, j)
         feature = "top_skin" if j == n else "skin"
         runs = shell_runs(shell_plans[j], rings, nls[j], rule, fill, width_mm=lp.width_mm, tol_mm=params.tol_mm,
                           spacing_mm=spacing[j], feature=feature, start_xy=pos)
         clamped += _count_clamped(runs, rule, stair)
+        # Each run against its own shell's beads laid before it where they stand above S_j (a downhill end's cap).
+        tol = params.top_tol_mm if j == n and params.top_pattern == "fall-line" else params.tol_mm
+        runs, n_raised = ride_laid(runs, nls[j].zmap, nozzle, tol)
+        raised += n_raised
         join.add_shell(runs, nls[j])
         if join.runs:
             pos = join.runs[-1].points[-1, :2]
@@ -264,7 +275,8 @@ def slice_part(zmap: ZMap, nozzle: Nozzle | None = None, params: SliceParams | N
     travels = [approach(join.runs[0].points[0], safe_z), *join.travels, lift_off(join.runs[-1].points[-1], safe_z)]
     return SlicedPart(runs=tuple(join.runs), travels=tuple(travels), origin_mm=zmap.origin_mm, safe_z_mm=safe_z,
                       layer_tops_mm=tuple(float(t) for t in tops), n_shells=n, printable=bool(printable),
-                      unreachable_fraction=float(unreachable), clamped_segments=clamped, params=params,
+                      unreachable_fraction=float(unreachable), clamped_segments=clamped, raised_segments=raised,
+                      params=params,
                       passes=_passes(join.runs, nozzle))
 
 
@@ -314,6 +326,7 @@ def report(part: SlicedPart, nozzle: Nozzle, *, feed_mm_min: float, travel_feed_
         "shell_bead_height_mm": ({"min": float(heights.min()), "max": float(heights.max()),
                                   "median": float(np.median(heights))} if heights.size else None),
         "clamped_segments": part.clamped_segments,
+        "raised_segments": part.raised_segments,
         "printable": part.printable,
         "unreachable_fraction": part.unreachable_fraction,
         "safe_z_mm": part.safe_z_mm,

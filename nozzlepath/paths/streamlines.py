@@ -278,6 +278,8 @@ def evenly_spaced_streamlines(gx, gy, origin_mm, spacing_mm: float, *, gap_max_m
     near = np.zeros((starts.shape[0], 2), np.bool_)
     n_lines = _run(gx, gy, geo, st, np.ascontiguousarray(seeds_mm, dtype=np.float64), float(ds_mm),
                    float(gap_max_mm), float(gap_min_mm), float(flat_slope), max_half, 3, starts, near)
+    if n_lines == 0:  # flat everywhere: no fall line
+        return [], near[:0]
     ends = list(starts[1:n_lines]) + [int(st[9][0])]
     lines = [np.column_stack((st[0][a:b], st[1][a:b])) for a, b in zip(starts[:n_lines], ends, strict=True)]
     return lines, near[:n_lines]

@@ -41,11 +41,11 @@ SURFACES = {
 _CACHE = {}
 
 
-def sliced(name):
-    if name not in _CACHE:
+def sliced(name, top_pattern="fall-line"):
+    if (name, top_pattern) not in _CACHE:
         zm = ZMap(SURFACES[name](), H)
-        _CACHE[name] = (zm, slice_part(zm))
-    return _CACHE[name]
+        _CACHE[name, top_pattern] = (zm, slice_part(zm, params=SliceParams(top_pattern=top_pattern)))
+    return _CACHE[name, top_pattern]
 
 
 def simulated(name, margin_mm=0.5):
@@ -138,6 +138,23 @@ def test_every_move_clears_everything_printed_before_it(name):
     assert ref.collisions(part, zm, tol_mm=0.01, clearance_mm=0.9 * part.params.z_hop_mm) == []
 
 
+def test_a_fall_line_top_clears_its_own_downhill_ends_in_the_simulators_check():
+    # 10 x 10 mm dome at 0.1 mm: fall lines run out at a slant into the shell's fill boundary, and each one's
+    # level end cap stands above the slope beside the next; planned on S alone, 9 moves sank up to 0.038 mm
+    # into those caps in the self-check (tol 0.01). The check is slice --json's: the written file read back.
+    n, h = 101, 0.1
+    y, x = np.mgrid[0:n, 0:n] * h
+    zm = ZMap(1.0 + 3.0 * (1.0 - ((x - 5) ** 2 + (y - 5) ** 2) / 50.0), h)
+    part = slice_part(zm, params=SliceParams(top_pattern="fall-line"))
+    from nozzlepath.sim.collision import CollisionParams
+
+    res = simulate(parse_gcode(gcode_text(part)), zm, SimulationParams(bead_width_mm=W),
+                   collision=CollisionParams(tol_mm=0.01, clearance_mm=0.2))
+    assert res.report["collisions"]["collisions"] == 0
+    assert part.raised_segments > 0  # the caps were there, and the runs after them rode over them
+    assert res.report["interior"]["rms_mm"] < 0.01
+
+
 def test_flat_block_skin_meets_the_body_and_the_top_is_level():
     zm, part = sliced("block")
     stair = part.params.stair
@@ -155,9 +172,9 @@ def test_flat_block_skin_meets_the_body_and_the_top_is_level():
     assert -groove - 1e-6 <= rep["min_mm"] and rep["max_mm"] <= 1e-6
 
 
-def _skin_fill_ratio(name, margin_mm=2.0, window=15):
+def _skin_fill_ratio(name, top_pattern, margin_mm=2.0, window=15):
     """Plastic of the shells per area over the room between the body and S, averaged over ``window`` nodes."""
-    zm, part = sliced(name)
+    zm, part = sliced(name, top_pattern)
     stair = part.params.stair
     room = zm.z - stair.floor_mm(zm.z, np.array(part.layer_tops_mm))
 
@@ -172,14 +189,17 @@ def _skin_fill_ratio(name, margin_mm=2.0, window=15):
     return (ndimage.uniform_filter(plastic, window) / ndimage.uniform_filter(room, window))[inner]
 
 
+@pytest.mark.parametrize("top_pattern,high,median_tol", [("raster", 1.12, 0.05), ("fall-line", 1.15, 0.1)])
 @pytest.mark.parametrize("name", ["block", "dome", "tilt", "low"])
-def test_skin_fills_the_room_above_the_body_without_gaps_or_spikes(name):
-    ratio = _skin_fill_ratio(name)
+def test_skin_fills_the_room_above_the_body_without_gaps_or_spikes(name, top_pattern, high, median_tol):
+    ratio = _skin_fill_ratio(name, top_pattern)
     # Each segment fills its height over the pick spacing; a 3 mm window over beads 0.43 mm apart (7.06
     # periods, two shells at right angles) still swings a few percent, the rest is the planner's tighter
-    # pick spacing on cross slopes.
-    assert 0.9 <= ratio.min() and ratio.max() <= 1.12
-    assert np.median(ratio) == pytest.approx(1.0, abs=0.05)
+    # pick spacing on cross slopes. A fall-line top fills the strip of its largest gap w - h, and where
+    # streamlines converge (down to half that gap before one ends) its third of the skin holds more: on the
+    # dome the mean gap is about 0.8 (w - h), so the skin holds about 8 % more than its room.
+    assert 0.9 <= ratio.min() and ratio.max() <= high
+    assert np.median(ratio) == pytest.approx(1.0, abs=median_tol)
 
 
 @pytest.mark.parametrize("name,slope", [("dome", 0.288), ("tilt", 0.15)])

@@ -1,0 +1,177 @@
+"""A shell's runs ridden over its own beads laid before them, where those beads stand above the shell's surface.
+
+Shell j's runs ride the NL-surface of S_j, which clears everything at or below S_j. A bead's top is
+level at its tip's height across its width and around its free ends (the bead model of
+:mod:`nozzlepath.sim.simulate`), so a bead can stand above S_j: most of all the round cap of a run's
+free end where the run goes downhill (above the slope by up to m w / 2 ahead of the end). A fall-line
+run that stops at the shell's fill boundary, cut at a slant, lays such a cap across its neighbour's line,
+and the neighbour, printed later on S_j's C-space alone, sinks into it (the shared dome: 5 moves,
+0.020 mm deep, at tol 0.01).
+
+:func:`ride_laid` plans each run, in print order, against the C-space of S_j *raised by the beads
+already laid*: it deposits every run's beads as the simulator will read them back from the G-code (the
+width, and the height from the filament per 3-D length), keeps the nodes where they stand above S_j,
+and lifts the later runs' tips to the exact C-space of those nodes
+(:func:`nozzlepath.cspace._pyramid.search_points`) wherever they would pass more than a quarter of the
+tolerance lower (the G-code's 1 um rounding of both heights stays inside the rest). Raising a tip only
+moves the nozzle away from everything below it, so the shell's own guarantee stays; the raised stretch
+is a chain of points :data:`RAISE_STEP_MM` apart, each at the highest need over its two neighbouring
+pieces, so the straight lines between them clear every sample of the need.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..cspace._pyramid import build_pyramids, kernel_params, search_points
+from ..cspace.nozzle import Nozzle
+from ..sim.simulate import Beads, rasterise
+from ..surface.zmap import ZMap
+from .bead import bead_height_mm, max_bead_area_mm2
+from .runs import Run
+
+#: A tip more than this share of the tolerance under the C-space of the beads laid above S_j is raised onto it.
+RAISE_SHARE = 0.25
+#: Points of a raised stretch lie this far apart (mm): above the G-code's E resolution (paths.shells.MIN_PIECE_MM).
+RAISE_STEP_MM = 0.05
+
+
+def laid_beads(run: Run, origin_mm, filament_diameter_mm: float) -> Beads:
+    """The beads the simulator reads back for ``run``: its width, the height its filament per 3-D mm makes."""
+    p = np.asarray(run.points, float) - np.array([*origin_mm, 0.0])
+    seg = run.segment_mm
+    area = run.filament_mm(filament_diameter_mm) * (math.pi / 4.0 * filament_diameter_mm**2) / np.maximum(seg, 1e-12)
+    w = np.full(seg.shape, run.width_mm)
+    height = bead_height_mm(np.minimum(area, max_bead_area_mm2(w)), w)
+    d = p[1:, :2] - p[:-1, :2]
+    unit = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
+    prev_dir, next_dir = np.zeros_like(unit), np.zeros_like(unit)
+    prev_dir[1:], next_dir[:-1] = unit[:-1], unit[1:]
+    idx = np.arange(seg.size)
+    return Beads(idx, p[:-1], p[1:], w, np.asarray(height, float), np.zeros(seg.shape, bool), prev_dir, next_dir,
+                 "run", "volume")
+
+
+def _need(points: np.ndarray, pyr, kp, zmap: ZMap) -> np.ndarray:
+    """Exact C-space height (mm) of the obstacle grid in ``pyr`` at XY ``points`` (k, 2); -inf where none reaches."""
+    h = zmap.spacing_mm
+    qi = np.ascontiguousarray((points[:, 1] - zmap.origin_mm[1]) / h)
+    qj = np.ascontiguousarray((points[:, 0] - zmap.origin_mm[0]) / h)
+    out = search_points(*pyr, qi, qj, kp)
+    return np.where(np.isfinite(out), out, -np.inf)
+
+
+def _samples(p: np.ndarray, step_mm: float, seg: np.ndarray, t0: np.ndarray, t1: np.ndarray):
+    """Points at most ``step_mm`` apart over the spans [t0, t1] of the segments ``seg`` of polyline ``p``.
+
+    Returns the points (k, 3), their segment, their t on it and the span each belongs to.
+    """
+    a, b = p[seg], p[seg + 1]
+    n = np.maximum(1, np.ceil(np.hypot(*(b[:, :2] - a[:, :2]).T) * (t1 - t0) / step_mm)).astype(np.int64)
+    span = np.repeat(np.arange(len(n)), n + 1)
+    f = (np.arange(span.size) - np.repeat(np.cumsum(n + 1) - (n + 1), n + 1)) / n[span]
+    t = t0[span] + f * (t1 - t0)[span]
+    k = seg[span]
+    return p[k] + t[:, None] * (p[k + 1] - p[k]), k, t, span
+
+
+def _raise_run(run: Run, pyr, kp, zmap: ZMap, sample_mm: float, slack_mm: float, lipschitz: float) -> tuple[Run, int]:
+    """``run`` with every segment that passes more than ``slack_mm`` under the obstacles' C-space raised onto it.
+
+    The need (that C-space minus the tip's height) changes by at most ``lipschitz`` per mm along a segment:
+    spans are sampled at a quarter grid spacing, and those where the need could pass ``slack_mm`` between
+    two samples are sampled five times finer, down to ``sample_mm``.
+    """
+    p = np.asarray(run.points, float)
+    n_seg = len(p) - 1
+    seg, t0, t1 = np.arange(n_seg), np.zeros(n_seg), np.ones(n_seg)
+    step = 0.25 * zmap.spacing_mm
+    while True:
+        q, k, t, span = _samples(p, step, seg, t0, t1)
+        need = _need(q[:, :2], pyr, kp, zmap)
+        if step <= sample_mm:
+            break
+        d = need - q[:, 2]
+        same = span[1:] == span[:-1]
+        maybe = same & (np.maximum(d[1:], d[:-1]) > slack_mm - lipschitz * 0.5 * step)
+        if not maybe.any():
+            return run, 0
+        seg, t0, t1 = k[:-1][maybe], t[:-1][maybe], t[1:][maybe]
+        step = max(step / 5.0, sample_mm)
+    over = np.zeros(n_seg, bool)
+    over[k[need > q[:, 2] + slack_mm]] = True
+    if not over.any():
+        return run, 0
+    need, seg_of = np.maximum(need, q[:, 2]), k
+    pts, heights = [p[:1]], []
+    for k in range(len(p) - 1):
+        a, b = p[k], p[k + 1]
+        if not over[k]:
+            pts.append(b[None])
+            heights.append(run.height_mm[k])
+            continue
+        on = seg_of == k
+        m = max(1, math.ceil(float(np.hypot(*(b[:2] - a[:2]))) / RAISE_STEP_MM))
+        piece = np.minimum((t[on] * m).astype(np.int64), m - 1)
+        top = np.full(m, -np.inf)
+        np.maximum.at(top, piece, need[on])
+        # each point of the chain at the highest need over the pieces either side: the lines clear every sample
+        chain = a + (np.arange(m + 1) / m)[:, None] * (b - a)
+        chain[:, 2] = np.maximum(chain[:, 2], np.concatenate(([top[0]], np.maximum(top[:-1], top[1:]), [top[-1]])))
+        chain[0, 2] = max(chain[0, 2], pts[-1][-1, 2])
+        pts[-1] = np.vstack((pts[-1][:-1], chain[:1]))
+        pts.append(chain[1:])
+        heights.extend([run.height_mm[k]] * m)
+    return (Run(np.vstack(pts), np.asarray(heights), run.width_mm, run.spacing_mm, run.feature, run.layer,
+                run.shell), int(over.sum()))
+
+
+def ride_laid(runs, surface: ZMap, nozzle: Nozzle, tol_mm: float) -> tuple[list[Run], int]:
+    """One shell's ``runs`` (print order), each raised over the beads of those before it (module docstring).
+
+    Parameters
+    ----------
+    runs : sequence of Run
+        The shell's runs on the NL-surface of ``surface``.
+    surface : ZMap
+        The shell's surface S_j (the C-space its runs ride clears everything at or below it).
+    nozzle : Nozzle
+    tol_mm : float
+        The shell's tolerance: a tip more than ``RAISE_SHARE * tol_mm`` below the C-space of the beads that
+        stand above S_j is raised onto it.
+
+    Returns
+    -------
+    (runs, raised_segments)
+        The runs (unchanged where nothing was laid above S_j near them) and how many segments were raised.
+    """
+    h = surface.spacing_mm
+    slack = RAISE_SHARE * tol_mm
+    sample = min(0.25 * h, slack / nozzle.cone_slope)
+    reach = nozzle.reach_radius_mm
+    ground = np.where(surface.mask, surface.z, np.inf)
+    laid = np.full(surface.shape, -np.inf)
+    obstacles = np.zeros(surface.shape, bool)
+    kp = kernel_params(nozzle, h)
+    pyr, built_for = None, -1
+    out, raised, changes = [], 0, 0
+    for run in runs:
+        lo = np.floor((run.points[:, :2].min(axis=0) - reach - np.array(surface.origin_mm)) / h).astype(int)
+        hi = np.ceil((run.points[:, :2].max(axis=0) + reach - np.array(surface.origin_mm)) / h).astype(int)
+        window = (slice(max(lo[1], 0), max(hi[1] + 1, 0)), slice(max(lo[0], 0), max(hi[0] + 1, 0)))
+        if obstacles[window].any():
+            if built_for != changes:
+                pyr, built_for = build_pyramids(np.where(obstacles, laid, -np.inf), nozzle, h), changes
+            run, n = _raise_run(run, pyr, kp, surface, sample, slack, 2.0 * nozzle.cone_slope)
+            raised += n
+        out.append(run)
+        top, _, _ = rasterise(laid_beads(run, surface.origin_mm, nozzle.filament_diameter_mm), surface)
+        with np.errstate(invalid="ignore"):
+            laid = np.fmax(laid, top)
+            new = (laid > ground) & ~obstacles
+        if new.any():
+            obstacles |= new
+            changes += 1
+    return out, raised

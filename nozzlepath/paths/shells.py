@@ -232,3 +232,37 @@ def shell_runs(rasters, rings, nls: NLSurface, rule: BeadRule, fill_area, *, wid
             for q, h in split_line(piece, rule, sample):
                 runs.append(Run(q, h, width_mm, spacing_mm, feature, layer=-1, shell=rule.shell))
     return runs
+
+
+def link_runs(runs, nls: NLSurface, rule: BeadRule, fill_area, *, tol_mm: float, max_link_mm: float) -> list[Run]:
+    """Consecutive runs of one feature joined by an extruding link where the straight link is short and safe.
+
+    The fall-line top's runs end at the fill boundary next to the next one's start (nearest-end chaining):
+    each free end costs a retraction, a lift and a descent, and a downhill end's level cap stands above
+    the slope. A link from run k's end to run k+1's start is printed when it is at most ``max_link_mm``
+    long in XY, inside ``fill_area`` grown by a quarter of the width (where the fill reaches into the
+    perimeters), one printed piece of :func:`split_line` (no change of bead under it) and its NL-line
+    within ``tol_mm`` of the NL-surface (``line_deviation``): the same checks as every other line.
+    """
+    reach = fill_area.buffer(0.25 * runs[0].width_mm) if runs else fill_area
+    sample = 0.25 * rule.zmap.spacing_mm
+    out = []
+    for r in runs:
+        prev = out[-1] if out else None
+        if prev is not None and prev.feature == r.feature and prev.spacing_mm == r.spacing_mm:
+            a, b = prev.points[-1], r.points[0]
+            link = np.array([a, b])
+            # No link that dips under the level end of the run before it, none that the run after it would
+            # leave downhill beside the link's own level top.
+            climbs = b[2] >= a[2] and r.points[1, 2] >= b[2]
+            if (climbs and 0.0 < float(np.hypot(*(b[:2] - a[:2]))) <= max_link_mm
+                    and reach.covers(LineString(link[:, :2]))
+                    and max(line_deviation(nls, a, b, stop_mm=tol_mm)) <= tol_mm):
+                pieces = split_line(link, rule, sample)
+                if len(pieces) == 1 and np.array_equal(pieces[0][0][[0, -1]], link):
+                    out[-1] = Run(np.vstack((prev.points, pieces[0][0][1:-1], r.points)),
+                                  np.concatenate((prev.height_mm, pieces[0][1], r.height_mm)), r.width_mm,
+                                  r.spacing_mm, r.feature, r.layer, r.shell)
+                    continue
+        out.append(r)
+    return out

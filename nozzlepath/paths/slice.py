@@ -33,7 +33,7 @@ from .fall_line import QUALITY, plan_top
 from .laid import ride_laid
 from .planner import plan
 from .runs import FEATURES, Run, polyline_mm
-from .shells import BeadRule, pick_schedule, shell_runs, shell_zmap
+from .shells import BeadRule, link_runs, pick_schedule, shell_runs, shell_zmap
 from .toolpath import ExtrusionParams, Pass, PlanParams
 from .travel import approach, lift_off, travel_between
 
@@ -260,8 +260,11 @@ def slice_part(zmap: ZMap, nozzle: Nozzle | None = None, params: SliceParams | N
         runs = shell_runs(shell_plans[j], rings, nls[j], rule, fill, width_mm=lp.width_mm, tol_mm=params.tol_mm,
                           spacing_mm=spacing[j], feature=feature, start_xy=pos)
         clamped += _count_clamped(runs, rule, stair)
+        fall = j == n and params.top_pattern == "fall-line"
+        tol = params.top_tol_mm if fall else params.tol_mm
+        if fall:  # streamline ends side by side at the fill boundary: one run, no travel, no free ends
+            runs = link_runs(runs, nls[j], rule, fill, tol_mm=tol, max_link_mm=lp.width_mm)
         # Each run against its own shell's beads laid before it where they stand above S_j (a downhill end's cap).
-        tol = params.top_tol_mm if j == n and params.top_pattern == "fall-line" else params.tol_mm
         runs, n_raised = ride_laid(runs, nls[j].zmap, nozzle, tol)
         raised += n_raised
         join.add_shell(runs, nls[j])

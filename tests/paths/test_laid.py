@@ -70,3 +70,32 @@ def test_runs_whose_beads_stay_on_the_surface_are_left_alone():
     out, raised = ride_laid([a, b], zm, nozzle, TOL)
     assert raised == 0 and out[0] is a and out[1] is b
     assert _pen_brute(a, b, zm, nozzle) <= TOL
+
+
+def test_fall_line_ends_side_by_side_are_linked_only_where_the_link_climbs():
+    from shapely.geometry import box
+
+    from nozzlepath.cspace.nlsurface import nl_surface
+    from nozzlepath.paths.body import Staircase
+    from nozzlepath.paths.shells import BeadRule, link_runs
+
+    zm, nozzle = _plane(), Nozzle()
+    nls = nl_surface(zm, nozzle)
+    stair = Staircase()
+    rule = BeadRule(zm, stair, stair.tops_mm(float(np.nanmax(zm.z))), stair.skin_layers)
+    fill = box(1.0, 1.0, 9.0, 9.0)
+    down = _run(_on(zm, [2.0, 5.0, 8.0], 5.0))  # ends downhill at x = 8, next to the fill boundary
+    up = _run(_on(zm, [8.0, 5.0, 2.0], 5.3))  # starts 0.3 mm beside that end, level with it, and climbs
+    joined = link_runs([down, up], nls, rule, fill, tol_mm=TOL, max_link_mm=0.45)
+    assert len(joined) == 1
+    assert np.array_equal(joined[0].points[:3], down.points) and np.array_equal(joined[0].points[-3:], up.points)
+    assert joined[0].height_mm.size == 5 and np.all(joined[0].height_mm > 0)
+    # the run after the link would go downhill beside the link's level top: not linked
+    again = _run(_on(zm, [8.0, 8.5], 5.3))
+    assert len(link_runs([down, again], nls, rule, fill, tol_mm=TOL, max_link_mm=0.45)) == 2
+    # too far apart, or the link outside the fill: not linked
+    far = _run(_on(zm, [8.0, 5.0, 2.0], 5.6))
+    assert len(link_runs([down, far], nls, rule, fill, tol_mm=TOL, max_link_mm=0.45)) == 2
+    for y, n_runs in ((7.2, 1), (9.2, 2)):  # the same pair inside the fill and outside it
+        pair = [_run(_on(zm, [8.0, 5.0], y)), _run(_on(zm, [5.0, 2.0], y + 0.3))]
+        assert len(link_runs(pair, nls, rule, fill, tol_mm=TOL, max_link_mm=0.45)) == n_runs

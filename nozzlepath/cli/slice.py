@@ -32,6 +32,8 @@ _S, _L, _P = Staircase(), LayerPlan(), SliceParams()
 #: A whole part prints at PrusaSlicer's perimeter speed (45 mm/s) unless --feed says otherwise.
 DEFAULT_MACHINE = MachineParams(feed_mm_min=2700.0)
 _M = DEFAULT_MACHINE
+#: Travels shorter than this (mm) are not retracted: PrusaSlicer's default ``retract_before_travel``.
+RETRACT_MIN_TRAVEL_MM = 2.0
 
 
 def add_parser(sub):
@@ -94,6 +96,9 @@ def add_parser(sub):
     m.add_argument("--retract", type=float, metavar="MM",
                    help="filament retracted before each travel and restored after it (default: the printer's; "
                         "0 with --printer none)")
+    m.add_argument("--retract-min-travel", type=float, default=RETRACT_MIN_TRAVEL_MM, metavar="MM",
+                   help="travels shorter than this are not retracted, as PrusaSlicer's retract_before_travel "
+                        f"(default {RETRACT_MIN_TRAVEL_MM:g})")
     m.add_argument("--feed", type=float, default=_M.feed_mm_min, metavar="MM_MIN",
                    help=f"print feed rate (default {_M.feed_mm_min:g})")
     m.add_argument("--travel-feed", type=float, default=_M.travel_feed_mm_min, metavar="MM_MIN",
@@ -117,6 +122,7 @@ _FLAGS = {"first_layer_height_mm": "--first-layer-height", "layer_height_mm": "-
           "support_layers": "--support-layers", "lambda_max_mm": "--lambda-max", "top_tol_mm": "--top-tol",
           "tol_mm": "--tol", "reach_tol_mm": "--reach-tol", "skin_angle_deg": "--skin-angle", "z_hop_mm": "--z-hop",
           "feed_mm_min": "--feed", "travel_feed_mm_min": "--travel-feed", "retract_mm": "--retract",
+          "retract_min_travel_mm": "--retract-min-travel",
           "z_offset_mm": "--z-offset", "layer heights": "--layer-height/--first-layer-height"}
 
 
@@ -143,6 +149,7 @@ def params_from_args(args, printer) -> tuple[SliceParams, MachineParams]:
                              allow_unprintable=args.allow_unprintable, z_hop_mm=hop)
         machine = MachineParams(feed_mm_min=args.feed, travel_feed_mm_min=args.travel_feed,
                                 retract_mm=args.retract if args.retract is not None else _M.retract_mm,
+                                retract_min_travel_mm=args.retract_min_travel,
                                 relative_e=args.relative_e,
                                 offset_mm=parse_xy(args.offset, "--offset") if args.offset is not None else (0.0, 0.0),
                                 z_offset_mm=args.z_offset)
@@ -197,7 +204,8 @@ def run(args) -> int:
         raise _naming_flag(exc) from None
     report = slice_report(part, nozzle, feed_mm_min=machine.feed_mm_min,
                           travel_feed_mm_min=machine.travel_feed_mm_min, retract_mm=machine.retract_mm,
-                          retract_feed_mm_min=machine.retract_feed_mm_min)
+                          retract_feed_mm_min=machine.retract_feed_mm_min,
+                          retract_min_travel_mm=machine.retract_min_travel_mm)
     report.update(travel_report(part.travels), printer=printer.name if printer else "none")
     if rendered.est_print_time_s is not None:
         report["est_print_time_s"] = rendered.est_print_time_s

@@ -233,20 +233,27 @@ def _runs(w: _Writer, toolpath, annotate=None) -> None:
     m = w.m
     n = len(toolpath.passes)
     e = 0.0
+    retract = [m.retract_mm > 0 and _xy_length(t) >= m.retract_min_travel_mm for t in toolpath.travels]
     for k, p in enumerate(toolpath.passes):
         if annotate is not None:
             annotate(k, p, None)
         if k > 0:
             w.travel(_placed(toolpath.travels[k], m.z_offset_mm)[1:])
-        if m.retract_mm > 0 and k > 0:
+        if k > 0 and retract[k]:
             w.filament(e, "restore")
         pts = _placed(p.points, m.z_offset_mm)
         hook = None if annotate is None else (lambda seg, k=k, p=p: annotate(k, p, seg))
         w.extrude(pts[1:], np.asarray(p.e)[1:], hook)
         e = float(p.e[-1])
-        if m.retract_mm > 0 and k < n - 1:
+        if k < n - 1 and retract[k + 1]:
             w.filament(e - m.retract_mm, "retract")
     w.travel(_placed(toolpath.travels[-1], m.z_offset_mm)[1:])
+
+
+def _xy_length(points) -> float:
+    """XY length (mm) of a travel polyline."""
+    d = np.diff(np.asarray(points, dtype=np.float64)[:, :2], axis=0)
+    return float(np.hypot(d[:, 0], d[:, 1]).sum())
 
 
 def _feature(run) -> str:

@@ -305,13 +305,15 @@ def _count_clamped(runs, rule, stair) -> int:
 
 
 def report(part: SlicedPart, nozzle: Nozzle, *, feed_mm_min: float, travel_feed_mm_min: float,
-           retract_mm: float, retract_feed_mm_min: float) -> dict:
-    """The ``--json`` report (README, section slice): plain Python values."""
+           retract_mm: float, retract_feed_mm_min: float, retract_min_travel_mm: float = 0.0) -> dict:
+    """The ``--json`` report (README, section slice): plain Python values. Travels shorter than
+    ``retract_min_travel_mm`` in XY are not retracted (as the writer does)."""
     extrude = float(sum(r.length_mm for r in part.runs))
     travel = float(sum(polyline_mm(t) for t in part.travels))
     moves_extruding = int(sum(len(r.height_mm) for r in part.runs))
     moves_travel = int(sum(len(t) - 1 for t in part.travels))
-    n_retract = max(len(part.runs) - 1, 0) if retract_mm > 0 else 0
+    xy = [float(np.hypot(*np.diff(np.asarray(t)[:, :2], axis=0).T).sum()) for t in part.travels[1:-1]]
+    n_retract = sum(d >= retract_min_travel_mm for d in xy) if retract_mm > 0 else 0
     t_min = extrude / feed_mm_min + travel / travel_feed_mm_min + 2 * retract_mm * n_retract / retract_feed_mm_min
     heights = np.concatenate([r.height_mm for r in part.runs if r.shell > 0] or [np.zeros(0)])
     return {

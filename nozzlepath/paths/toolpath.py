@@ -181,6 +181,8 @@ class MachineParams:
         Print (G1), travel (G0) and retraction feed rates (> 0, mm/min).
     retract_mm : float
         Filament retracted (>= 0) before each travel and restored after it.
+    retract_min_travel_mm : float
+        Travels shorter than this in XY (>= 0 mm) are not retracted (PrusaSlicer's ``retract_before_travel``).
     relative_e : bool
         M83 (each line's E is its dE) instead of the default M82 (absolute E).
     offset_mm : (float, float)
@@ -195,6 +197,7 @@ class MachineParams:
     travel_feed_mm_min: float = 6000.0
     retract_mm: float = 0.0
     retract_feed_mm_min: float = 1800.0
+    retract_min_travel_mm: float = 0.0
     relative_e: bool = False
     offset_mm: tuple[float, float] = (0.0, 0.0)
     z_offset_mm: float = 0.0
@@ -206,6 +209,7 @@ class MachineParams:
         for name in ("feed_mm_min", "travel_feed_mm_min", "retract_feed_mm_min"):
             s(name, number(name, getattr(self, name), low=0.0, low_open=True))
         s("retract_mm", number("retract_mm", self.retract_mm, low=0.0))
+        s("retract_min_travel_mm", number("retract_min_travel_mm", self.retract_min_travel_mm, low=0.0))
         s("offset_mm", xy_pair("offset_mm", self.offset_mm))
         s("z_offset_mm", number("z_offset_mm", self.z_offset_mm))
         s("relative_e", _flag("relative_e", self.relative_e))

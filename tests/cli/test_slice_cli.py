@@ -127,6 +127,8 @@ def test_unprintable_top_is_refused_then_sliced_when_allowed(tmp_path, capsys):
     (["--feed", "0"], "--feed"),
     (["--travel-feed", "-5"], "--travel-feed"),
     (["--retract", "-1"], "--retract"),
+    (["--retract-min-travel", "-1"], "--retract-min-travel"),
+    (["--top-tol", "0"], "--top-tol"),
     (["--offset", "1"], "--offset"),
     (["--printer", "no-such-printer"], "--printer"),
 ])
@@ -167,3 +169,38 @@ def test_fall_line_top_is_smoother_than_the_raster(tmp_path, surface):
         assert ";TYPE:Top solid infill\n" in out.read_text()
     # no cross-slope under a fall line: the raster's sawtooth is gone (measured 0.0079 against 0.0198 mm)
     assert rms["fall-line"] < 0.5 * rms["raster"]
+
+
+@pytest.mark.parametrize("min_travel", [0.0, 2.0])
+def test_only_travels_as_long_as_the_retract_min_travel_are_retracted(tmp_path, surface, min_travel):
+    out, rep = tmp_path / "part.gcode", tmp_path / "part.json"
+    assert main(["slice", surface, "--spacing", str(H), "-o", str(out), "--json", str(rep), "--quiet",
+                 "--retract-min-travel", str(min_travel)]) == 0
+    lines = out.read_text().splitlines()
+    report = json.loads(rep.read_text())
+    retract = [k for k, line in enumerate(lines) if line.endswith("; retract")]
+    restore = [k for k, line in enumerate(lines) if line.endswith("; restore")]
+    first = lines.index(";LAYER_CHANGE")
+    restores = [k for k in restore if k > first]
+    parts = [k for k in retract if first < k < max(restores, default=-1)]  # not the end code's
+    assert len(parts) == len(restores) == report["retractions"]
+    # the XY travelled between each retract and its restore; and between runs not retracted, the travels
+    moves = read_gcode(out)
+    xy = np.hypot(*(moves.end_mm - moves.start_mm)[:, :2].T)
+    travel = ~moves.extruding & (moves.line > first)
+    gaps = np.flatnonzero(np.diff(moves.extruding.astype(int)) == -1) + 1  # first travel move after each run
+    lengths, retracted = [], []
+    for g in gaps:
+        end = g
+        while end < len(xy) and travel[end]:
+            end += 1
+        if end < len(xy) and moves.line[g] > first:
+            lengths.append(xy[g:end].sum())
+            retracted.append(any(moves.line[g - 1] < k + 1 < moves.line[end] for k in parts))  # lines are 1-based
+    lengths, retracted = np.array(lengths), np.array(retracted)
+    assert retracted.sum() == len(parts)
+    assert np.all(lengths[retracted] >= min_travel - 1e-3) and np.all(lengths[~retracted] < min_travel + 1e-3)
+    if min_travel > 0:
+        assert (~retracted).any()  # the short hops between neighbouring runs go unretracted
+    else:
+        assert retracted.all()

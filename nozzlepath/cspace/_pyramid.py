@@ -283,18 +283,75 @@ def _seg_rect_d2(ax, ay, dx, dy, x0, x1, y0, y1):
     return best
 
 
-@numba.njit(cache=True)
-def search_segment(pyr, offs, shapes, ai, aj, bi, bj, best, kp):
-    """max(best, sup over tips q on the segment a -> b of the exact C-space), grid units.
+@numba.njit(cache=True, inline="always")
+def _t_round(r, kp):
+    """The round part's height (mm) at distance ``r`` (cells) with no reach cut-off: nondecreasing in r."""
+    if r <= kp.r_tip:
+        return 0.0
+    return min((r - kp.r_tip) * kp.slope, kp.cone_h)
 
-    For each sample the tip comes nearest at the segment's closest point (T grows with distance),
-    and the block covers it for some q exactly when the swept block does, so the bound used on a
-    pyramid block, exact on a single sample, is S_max - T(distance(block, segment)).
+
+@numba.njit(cache=True)
+def _side_low(g_lo, g_hi, seg_len, dseg, perp, zr, dzg, kp):
+    """Lowest T_lb(g) + zr + g * dzg over g in [g_lo, g_hi] (parameter distance from a block's shadow); inf if
+    none of it is in reach.
+
+    T_lb(g) = T(max(dseg, sqrt(perp^2 + (g seg_len)^2))) bounds the round part's height below for every sample of the
+    block (exact for one sample: its distance to the line point). The reach cut-off (T = +inf beyond it) ends the
+    range. Between the places where T bends (the distance reaching dseg, r_tip, the cone's top) the sum is linear
+    or convex, so its minimum lies at an end, a bend, or where the cone's rise meets the line's fall.
+    """
+    e = FOOTPRINT_EPS  # distances are taken this much short, so float rounding cannot lift T over a sample's own
+    reach = math.sqrt(kp.reach2 + e) + e
+    if reach * reach > perp * perp:
+        g_hi = min(g_hi, math.sqrt(reach * reach - perp * perp) / seg_len)
+    else:
+        g_hi = -1.0
+    if g_lo > g_hi:
+        return np.inf
+    low = np.inf
+    rc = kp.r_tip + kp.cone_h / kp.slope
+    c = -dzg / (kp.slope * seg_len)  # the line's fall over the cone's rise, per cell along the line
+    g_star = c * perp / (seg_len * math.sqrt(1.0 - c * c)) if 0.0 < c < 1.0 else g_lo
+    for k in range(6):
+        if k == 0:
+            g = g_lo
+        elif k == 1:
+            g = g_hi
+        elif k == 2:
+            g = g_star
+        else:
+            r = (dseg, kp.r_tip, rc)[k - 3]
+            g = math.sqrt(max(r * r - perp * perp, 0.0)) / seg_len
+        if g_lo <= g <= g_hi:
+            r = math.sqrt(perp * perp + g * g * seg_len * seg_len) - e
+            low = min(low, _t_round(max(dseg, r), kp) + zr + g * dzg)
+    return low
+
+
+@numba.njit(cache=True)
+def search_line(pyr, offs, shapes, ai, aj, bi, bj, za, zb, best, kp):
+    """max(best, sup over t in [0, 1] of C(q(t)) - z(t)): the exact C-space C along the line q(t) = a + t (b - a)
+    (grid units) above z(t) = za + t (zb - za) (mm); never below the true supremum, and equal to it (up to
+    ``FOOTPRINT_EPS``, which only raises it) wherever it beats ``best``.
+
+    A depth-first search over the max-pyramids, bounding the C-space and the line together per block: a sample
+    p with projection parameter t_p lies at least max(dist(block, segment), sqrt(perp^2 + ((t - t_p) |b - a|)^2))
+    from q(t) (perp: the block's distance from the line through a and b), so over the block's shadow [t_lo, t_hi]
+    (its corners' projections) the line enters at its lowest there, and off it T rises with that distance while
+    the line's height changes linearly (:func:`_side_low`). On one sample the bound is that sample's own
+    supremum, so the search's maximum is exact; on a steep slope it no longer needs the piece shorter than tol
+    over the slope (max C minus the line's lowest point did). Heater block: T = block_h wherever the swept block
+    covers the sample, so the line's lowest point over that window.
     """
     ny = shapes[0, 0]
     nx = shapes[0, 1]
     di = bi - ai
     dj = bj - aj
+    dz = zb - za
+    ll = di * di + dj * dj
+    seg_len = math.sqrt(ll)
+    zmin = min(za, zb)
     stack = np.empty((3, STACK_SIZE), np.int64)
     sp = 1
     stack[0, 0] = shapes.shape[0] - 1
@@ -306,28 +363,52 @@ def search_segment(pyr, offs, shapes, ai, aj, bi, bj, best, kp):
         bbi = stack[1, sp]
         bbj = stack[2, sp]
         v = pyr[0, offs[lev] + bbi * shapes[lev, 1] + bbj]
-        if v <= best:
+        if v - zmin <= best:
             continue
         size = 1 << lev
         i0 = bbi * size
         j0 = bbj * size
         i1 = min(i0 + size, ny) - 1
         j1 = min(j0 + size, nx) - 1
+        low = np.inf  # lowest T + z the block's samples can meet along the line
         d2 = _seg_rect_d2(aj, ai, dj, di, float(j0), float(j1), float(i0), float(i1))
-        t = np.inf
         if d2 <= kp.reach2 + FOOTPRINT_EPS:
-            r = math.sqrt(d2)
-            t = 0.0 if r <= kp.r_tip else min((r - kp.r_tip) * kp.slope, kp.cone_h)
+            dseg = math.sqrt(d2)
+            low = _t_round(dseg, kp) + zmin
+            if v - low > best and dz != 0.0 and seg_len > 0.0:  # else T(dseg) is each sample's own
+                t_lo = np.inf
+                t_hi = -np.inf
+                c_lo = np.inf
+                c_hi = -np.inf
+                for cx in (float(j0), float(j1)):
+                    for cy in (float(i0), float(i1)):
+                        tp = ((cx - aj) * dj + (cy - ai) * di) / ll
+                        t_lo = min(t_lo, tp)
+                        t_hi = max(t_hi, tp)
+                        cr = ((cx - aj) * di - (cy - ai) * dj) / seg_len  # signed distance to the line
+                        c_lo = min(c_lo, cr)
+                        c_hi = max(c_hi, cr)
+                perp = 0.0 if c_lo <= 0.0 <= c_hi else min(abs(c_lo), abs(c_hi))
+                s0 = max(t_lo, 0.0)
+                s1 = min(t_hi, 1.0)
+                low = np.inf
+                if s0 <= s1:  # in the shadow T_lb = T(dseg)
+                    low = _t_round(dseg, kp) + za + min(s0 * dz, s1 * dz)
+                if t_hi < 1.0:  # beyond the shadow's far end, g = t - t_hi
+                    low = min(low, _side_low(max(0.0, -t_hi), 1.0 - t_hi, seg_len, dseg, perp, za + t_hi * dz, dz, kp))
+                if t_lo > 0.0:  # before its near end, g = t_lo - t
+                    low = min(low, _side_low(max(0.0, t_lo - 1.0), t_lo, seg_len, dseg, perp, za + t_lo * dz, -dz, kp))
         if kp.has_block != 0.0:
             eps = FOOTPRINT_EPS
             t0, t1 = _t_window(aj, dj, j0 - kp.bx1 - eps, j1 - kp.bx0 + eps, 0.0, 1.0)
             t0, t1 = _t_window(ai, di, i0 - kp.by1 - eps, i1 - kp.by0 + eps, t0, t1)
             if t0 <= t1:
-                t = min(t, kp.block_h)
-        if v - t <= best:
+                low = min(low, kp.block_h + za + min(t0 * dz, t1 * dz))
+        bound = v - low
+        if bound <= best:
             continue
         if lev == 0:
-            best = v - t
+            best = bound
             continue
         cl = lev - 1
         for ci in range(2 * bbi, min(2 * bbi + 2, shapes[cl, 0])):
@@ -337,6 +418,18 @@ def search_segment(pyr, offs, shapes, ai, aj, bi, bj, best, kp):
                 stack[2, sp] = cj
                 sp += 1
     return best
+
+
+@numba.njit(cache=True)
+def search_segment(pyr, offs, shapes, ai, aj, bi, bj, best, kp):
+    """max(best, sup over tips q on the segment a -> b of the exact C-space), grid units.
+
+    For each sample the tip comes nearest at the segment's closest point (T grows with distance),
+    and the block covers it for some q exactly when the swept block does, so the bound used on a
+    pyramid block, exact on a single sample, is S_max - T(distance(block, segment)): :func:`search_line` on a
+    level line at height 0.
+    """
+    return search_line(pyr, offs, shapes, ai, aj, bi, bj, 0.0, 0.0, best, kp)
 
 
 # Levels 1.._BAND_LEVELS are filled band by band (2^_BAND_LEVELS rows of samples each) in one parallel launch; the

@@ -7,8 +7,8 @@ about a microsecond, so the planner (and the Gymnasium env) can evaluate the pap
 point by point.
 
 Heights are ``NLSurface.height_at``: max of the bilinear grid ITO and the exact C-space of the
-samples. Between samples a check along a line bounds the exact C-space by its supremum over
-each gap (the pyramid's segment search), which holds across its ripples and jumps too.
+samples. Between samples a check along a line bounds the exact C-space minus the line over each gap
+(the pyramid's line search), which holds across its ripples and jumps too.
 """
 
 from __future__ import annotations
@@ -20,14 +20,11 @@ import numba
 import numpy as np
 
 from ..tolerances import GRID_EDGE_EPS, INTERVAL_EPS
-from ._pyramid import STACK_SIZE, KernelParams, kernel_params, search_point, search_segment
+from ._pyramid import STACK_SIZE, KernelParams, kernel_params, search_line, search_point
 from .nlsurface import NLSurface
 
 # A line is sampled at most this many grid spacings apart (the issue: at most h/2).
 SAMPLE_CELLS = 0.5
-# Gaps between samples are bisected while a gouge above the threshold is not ruled out, down to
-# this many grid spacings.
-REFINE_CELLS = 1.0 / 1024.0
 
 
 class Geo(NamedTuple):
@@ -113,37 +110,20 @@ def frame_xy(fld, u, v):
 
 
 @numba.njit(cache=True)
-def _refine_gouge(fld, x0, y0, z0, dx, dy, dz, ta, tb, best, stop, min_len, length):
-    """Largest gouge on [ta, tb] (fractions of the line) as far as it can beat max(best, stop).
+def _piece_gouge(fld, x0, y0, z0, dx, dy, dz, ta, tb, best, stop):
+    """max(best, the gouge of the exact C-space over [ta, tb] (fractions of the line)) where it beats
+    max(best, stop); else ``best``.
 
-    A piece is settled when the exact supremum of the C-space over it (``pyramid.search_segment``,
-    true across jumps) minus the line's lowest point cannot beat ``max(best, stop)``; otherwise it
-    is bisected, down to ``min_len`` mm, where the bound itself is taken (never under-reported).
+    ``_pyramid.search_line`` bounds the C-space minus the line per pyramid block and is exact on a single
+    sample (its supremum along the piece, across the C-space's ripples and jumps), so what it returns above the
+    seed is the piece's exact supremum, up to the footprint slack that only ever raises it.
     """
-    z_nl, _, pyr, offs, shapes, kp, geo, scratch = fld
+    _, _, pyr, offs, shapes, kp, geo, _ = fld
     h = geo.h
-    st_a = np.empty(64)
-    st_b = np.empty(64)
-    st_a[0], st_b[0] = ta, tb
-    sp = 1
-    while sp > 0:
-        sp -= 1
-        a, b = st_a[sp], st_b[sp]
-        low = z0 + (a if dz >= 0.0 else b) * dz
-        seed = low + max(best, stop)
-        sup = search_segment(pyr, offs, shapes, (y0 + a * dy - geo.y0) / h, (x0 + a * dx - geo.x0) / h,
-                              (y0 + b * dy - geo.y0) / h, (x0 + b * dx - geo.x0) / h, seed, kp)
-        if sup <= seed:
-            continue
-        if (b - a) * length < min_len or sp > 60:
-            best = max(best, sup - low)
-            continue
-        m = 0.5 * (a + b)
-        best = max(best, height(fld, x0 + m * dx, y0 + m * dy) - (z0 + m * dz))
-        st_a[sp], st_b[sp] = a, m
-        st_a[sp + 1], st_b[sp + 1] = m, b
-        sp += 2
-    return best
+    seed = max(best, stop)
+    sup = search_line(pyr, offs, shapes, (y0 + ta * dy - geo.y0) / h, (x0 + ta * dx - geo.x0) / h,
+                      (y0 + tb * dy - geo.y0) / h, (x0 + tb * dx - geo.x0) / h, z0 + ta * dz, z0 + tb * dz, seed, kp)
+    return sup if sup > seed else best
 
 
 @numba.njit(cache=True)
@@ -181,9 +161,9 @@ def line_dev(fld, x0, y0, z0, x1, y1, z1, stop):
     apart, at every crossing of a grid line and at each cell's interior extremum of the bilinear
     part against the line, so the bilinear part is followed exactly (it is a quadratic in each
     cell). The exact C-space (the collision reference) can rise in ripples and jumps between
-    those points: each gap between samples is settled by its exact supremum and bisected where
-    a gouge above ``stop`` is not ruled out (:func:`_refine_gouge`). Gouges are never
-    under-reported; a float between points where the exact part takes over may be.
+    those points: each gap between samples adds its exact supremum where it beats the largest gouge so far
+    and ``stop`` (:func:`_piece_gouge`). Gouges are never under-reported; a float between points where the
+    exact part takes over may be.
     """
     geo = fld.geo
     h = geo.h
@@ -225,7 +205,6 @@ def line_dev(fld, x0, y0, z0, x1, y1, z1, stop):
         d = height(fld, x0 + t * dx, y0 + t * dy) - (z0 + t * dz)
         gouge = max(gouge, d)
         flt = max(flt, -d)
-    min_len = REFINE_CELLS * h
     for k in range(n):
-        gouge = _refine_gouge(fld, x0, y0, z0, dx, dy, dz, k / n, (k + 1) / n, gouge, stop, min_len, length)
+        gouge = _piece_gouge(fld, x0, y0, z0, dx, dy, dz, k / n, (k + 1) / n, gouge, stop)
     return gouge, flt

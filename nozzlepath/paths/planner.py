@@ -130,10 +130,10 @@ def step_rule(nls: NLSurface, frame: RasterFrame, u_mm, v_mm, params: PlanParams
 def line_deviation(nls: NLSurface, p0_mm, p1_mm, *, stop_mm: float = 0.0) -> tuple[float, float]:
     """(gouge_mm, float_mm): how far the straight NL-line p0 -> p1 dips below / floats above the NL-surface.
 
-    Sampled at most h/2 apart; each gap between samples is settled by the exact supremum of the
-    C-space over it and bisected, down to h/64, wherever a gouge above ``stop_mm`` is not ruled
-    out (0: wherever it could beat the maximum found so far, the most accurate; the planner
-    passes its tol, which is faster). Never under-reports a gouge; both values are >= 0 (mm).
+    Sampled at most h/2 apart; each gap between samples adds the exact supremum of the C-space minus
+    the line over it wherever that beats ``stop_mm`` and the largest gouge so far (0: the exact gouge of
+    the whole line; the planner passes its tol, which is faster). Never under-reports a gouge; both
+    values are >= 0 (mm).
     """
     (x0, y0, z0), (x1, y1, z1) = (tuple(float(c) for c in p) for p in (p0_mm, p1_mm))
     g, f = nlfield.line_dev(nlfield.field(nls), x0, y0, z0, x1, y1, z1, float(stop_mm))

@@ -180,27 +180,75 @@ def is_printable(zmap, nozzle: Nozzle, tol_mm: float) -> bool:
     return not _unreachable(nl_surface(zmap, nozzle), tol_mm).any()
 
 
-def max_printable_half_angle(zmap, nozzle: Nozzle, tol_mm: float, max_slope: float):
+def _half_angle_test(zmap, nozzle: Nozzle, tol: float, nls: NLSurface | None = None):
+    """``ok(angle)``: ``is_printable(zmap, nozzle.replace(half_angle_deg=angle), tol)``, with the work that
+    monotonicity leaves.
+
+    A narrower cone's envelope is nowhere lower (in floats too: each sample's S - T only falls), so an angle
+    narrower than a printable one prints, one wider than an unprintable one does not, and otherwise only the
+    nodes that the nearest wider angle tried leaves unreachable can be unreachable: only they are searched,
+    exactly (by the grid ITO's own ``_pyramid.search_grid``, the other nodes marked as settled), on one copy of
+    the samples' max-pyramid for every angle (its slope rows, which only prune, left open). An angle wider than
+    all tried takes a whole NL-surface. ``nls``: the NL-surface of ``nozzle`` itself, when there is one.
+    """
+    from ._pyramid import kernel_params, search_grid
+    from .nlsurface import nl_surface
+
+    tried = {}  # angle (deg) -> flat indices of the material nodes unreachable with it
+    flat = []  # [(pyramid with open slope rows, offs, shapes)] once an NL-surface is at hand
+
+    def learn(surface: NLSurface) -> np.ndarray:
+        if not flat:
+            pyr, offs, shapes = surface.pyramids
+            open_rows = np.full_like(pyr, np.inf)
+            open_rows[0] = pyr[0]
+            flat.append((open_rows, offs, shapes))
+        return np.flatnonzero(_unreachable(surface, tol))
+
+    if nls is not None:
+        tried[nozzle.half_angle_deg] = learn(nls)
+
+    def ok(angle: float) -> bool:
+        if any(b >= angle and not u.size for b, u in tried.items()):
+            return True
+        if any(b <= angle and u.size for b, u in tried.items()):
+            return False
+        wider = [b for b in tried if b > angle]
+        noz = nozzle.replace(half_angle_deg=angle)
+        if wider:
+            idx = tried[min(wider)]
+            skip = np.ones(zmap.shape, dtype=np.bool_)
+            skip.flat[idx] = False
+            z_nl = search_grid(*flat[0], kernel_params(noz, zmap.spacing_mm), skip).ravel()[idx]
+            tried[angle] = idx[z_nl - zmap.z.ravel()[idx] > tol]
+        else:
+            tried[angle] = learn(nl_surface(zmap, noz))
+        return not tried[angle].size
+
+    return ok
+
+
+def max_printable_half_angle(zmap, nozzle: Nozzle, tol_mm: float, max_slope: float, nls: NLSurface | None = None):
     """Largest half-angle (deg) printable with the nozzle's other parts unchanged, or (None, reason).
 
     Printability can only improve as the cone narrows (its envelope rises at every offset), so a
     bisection between a printable and an unprintable angle brackets the answer. Only cones that can
     exist are suggested (:func:`min_real_half_angle_deg`); where only a narrower one would print, the
-    reason says so.
+    reason says so. ``nls``: the NL-surface of ``nozzle``, if at hand (it spares work, not a result).
     """
+    ok = _half_angle_test(zmap, nozzle, tol_mm, nls)
     real = min_real_half_angle_deg(nozzle)
-    if real > MIN_HALF_ANGLE_DEG and not is_printable(zmap, nozzle.replace(half_angle_deg=real), tol_mm) \
-            and is_printable(zmap, nozzle.replace(half_angle_deg=MIN_HALF_ANGLE_DEG), tol_mm):
+    if real > MIN_HALF_ANGLE_DEG and not ok(real) and ok(MIN_HALF_ANGLE_DEG):
         lo, hi = MIN_HALF_ANGLE_DEG, real
         while hi - lo > HALF_ANGLE_RESOLUTION_DEG:
             mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if is_printable(zmap, nozzle.replace(half_angle_deg=mid), tol_mm) else (lo, mid)
+            lo, hi = (mid, hi) if ok(mid) else (lo, mid)
         top = nozzle.replace(half_angle_deg=lo).cone_radius_mm
         return None, (f"no real cone can: it would take a half-angle of at most {lo:.1f} deg, a cone {top:.2f} mm "
                       f"in radius at its {nozzle.cone_height_mm:g} mm top, narrower than the {nozzle.aperture_mm:g} "
                       f"mm aperture plus a {MIN_WALL_MM:g} mm wall (at least {real:.1f} deg)")
     lo = real
-    if not is_printable(zmap, nozzle.replace(half_angle_deg=lo), tol_mm):
+    if not ok(lo):
         probe = nozzle.replace(half_angle_deg=lo, body_diameter_mm=None, block_size_mm=None, block_height_mm=None)
         if nozzle.tip_diameter_mm > 0 and not is_printable(zmap, probe, tol_mm):
             reason = (f"the flat tip face ({nozzle.tip_diameter_mm:g} mm) rests on the uphill side of slopes, "
@@ -215,13 +263,13 @@ def max_printable_half_angle(zmap, nozzle: Nozzle, tol_mm: float, max_slope: flo
     # Bracket upward from the slope's hint in growing steps: very wide cones reach across the whole
     # map and make each ITO costly, so they are only tried when the narrower ones print.
     step, hi = 2.0, min(max(90.0 - max_slope, lo) + 1.0, MAX_HALF_ANGLE_DEG)
-    while is_printable(zmap, nozzle.replace(half_angle_deg=hi), tol_mm):
+    while ok(hi):
         if hi >= MAX_HALF_ANGLE_DEG:
             return hi, None
         lo, hi, step = hi, min(hi + step, MAX_HALF_ANGLE_DEG), 2 * step
     while hi - lo > HALF_ANGLE_RESOLUTION_DEG:
         mid = 0.5 * (lo + hi)
-        if is_printable(zmap, nozzle.replace(half_angle_deg=mid), tol_mm):
+        if ok(mid):
             lo = mid
         else:
             hi = mid
@@ -343,7 +391,7 @@ def check_printability(nls: NLSurface, tol_mm: float = DEFAULT_TOL_MM, *, sugges
     if printable and not suggest_nozzle:
         angle, reason = None, "not searched"
     else:
-        angle, reason = max_printable_half_angle(zm, nls.nozzle, tol, slope)
+        angle, reason = max_printable_half_angle(zm, nls.nozzle, tol, slope, nls)
     shares, fixes = None, ()
     if not printable:
         labels = part_field(nls)[bad]

@@ -1,0 +1,50 @@
+"""The half-angle search's shortcut (printability._half_angle_test) against a whole NL-surface per angle.
+
+The search tries angles in any order and answers from monotonicity and from the nodes a wider angle left
+unreachable; every answer must be the one ``is_printable`` gives from scratch.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from nozzlepath import Nozzle, ZMap, nl_surface
+from nozzlepath.cspace.printability import _half_angle_test, is_printable
+
+
+def _surface(rng, n: int) -> np.ndarray:
+    z = np.cumsum(np.cumsum(rng.normal(0, 0.04, (n, n)), 0), 1)
+    for _ in range(rng.integers(0, 3)):  # posts and a wall: gaps that only narrow cones close
+        i, j = rng.integers(0, n, 2)
+        z[i, j] += rng.uniform(0.1, 1.5)
+    if rng.random() < 0.3:
+        z[:, rng.integers(0, n):] += rng.uniform(0.2, 1.0)
+    z[rng.random((n, n)) < rng.uniform(0, 0.15)] = np.nan
+    return z
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.booleans())
+def test_every_answer_is_a_whole_nl_surface_s(seed, with_nls):
+    rng = np.random.default_rng(seed)
+    zm = ZMap(_surface(rng, int(rng.integers(8, 28))), 0.1)
+    noz = Nozzle(tip_diameter_mm=float(rng.choice([0.0, 0.3])), half_angle_deg=float(rng.uniform(5, 80)),
+                 cone_height_mm=float(rng.uniform(0.2, 1.0)))
+    if rng.random() < 0.3:
+        noz = noz.replace(block_size_mm=(0.8, 0.6), block_height_mm=noz.cone_height_mm + 0.1)
+    tol = float(rng.choice([0.005, 0.02, 0.1]))
+    ok = _half_angle_test(zm, noz, tol, nl_surface(zm, noz) if with_nls else None)
+    # Angles near each other and far apart, repeated: each answer from whatever was tried before it.
+    angles = list(rng.uniform(0.5, 89.5, 6)) + [noz.half_angle_deg]
+    angles += [a + d for a in angles[:3] for d in (-0.01, 0.01)] + angles[:2]
+    for a in angles:
+        assert ok(a) == is_printable(zm, noz.replace(half_angle_deg=a), tol), a
+    # A bisection, as the search runs it: the narrow bracket ends are where a node's gap is just over tol.
+    lo, hi = 0.5, 89.5
+    while hi - lo > 0.05:
+        mid = 0.5 * (lo + hi)
+        want = is_printable(zm, noz.replace(half_angle_deg=mid), tol)
+        assert ok(mid) == want, mid
+        lo, hi = (mid, hi) if want else (lo, mid)

@@ -29,11 +29,10 @@ from .printer_args import (
 )
 
 _S, _L, _P = Staircase(), LayerPlan(), SliceParams()
-#: A whole part prints at PrusaSlicer's perimeter speed (45 mm/s) unless --feed says otherwise.
-DEFAULT_MACHINE = MachineParams(feed_mm_min=2700.0)
+#: A whole part prints at PrusaSlicer's perimeter speed (45 mm/s) unless --feed says otherwise, and retracts only
+#: before travels of 2 mm or more (PrusaSlicer's default ``retract_before_travel``).
+DEFAULT_MACHINE = MachineParams(feed_mm_min=2700.0, retract_min_travel_mm=2.0)
 _M = DEFAULT_MACHINE
-#: Travels shorter than this (mm) are not retracted: PrusaSlicer's default ``retract_before_travel``.
-RETRACT_MIN_TRAVEL_MM = 2.0
 
 
 def add_parser(sub):
@@ -96,9 +95,9 @@ def add_parser(sub):
     m.add_argument("--retract", type=float, metavar="MM",
                    help="filament retracted before each travel and restored after it (default: the printer's; "
                         "0 with --printer none)")
-    m.add_argument("--retract-min-travel", type=float, default=RETRACT_MIN_TRAVEL_MM, metavar="MM",
+    m.add_argument("--retract-min-travel", type=float, default=_M.retract_min_travel_mm, metavar="MM",
                    help="travels shorter than this are not retracted, as PrusaSlicer's retract_before_travel "
-                        f"(default {RETRACT_MIN_TRAVEL_MM:g})")
+                        f"(default {_M.retract_min_travel_mm:g})")
     m.add_argument("--feed", type=float, default=_M.feed_mm_min, metavar="MM_MIN",
                    help=f"print feed rate (default {_M.feed_mm_min:g})")
     m.add_argument("--travel-feed", type=float, default=_M.travel_feed_mm_min, metavar="MM_MIN",

@@ -41,3 +41,16 @@ def brute_ito(z, h, nozzle):
     ny, nx = z.shape
     qi, qj = np.mgrid[0:ny, 0:nx]
     return brute_cspace_points(z, h, nozzle, qi.ravel().astype(float), qj.ravel().astype(float)).reshape(ny, nx)
+
+
+def rough_terrain(rng, n):
+    """(n, n) random heights (mm at 0.1 mm) with what makes a C-space jump: tall thin posts, a wall, no-material
+    holes."""
+    z = np.cumsum(np.cumsum(rng.normal(0, 0.03, (n, n)), 0), 1)
+    for _ in range(rng.integers(0, 4)):
+        i, j = rng.integers(0, n, 2)
+        z[i, j] += rng.uniform(0.1, 2.0)
+    if rng.random() < 0.4:
+        z[:, rng.integers(0, n):] += rng.uniform(0.2, 1.5)
+    z[rng.random((n, n)) < rng.uniform(0, 0.2)] = np.nan
+    return z

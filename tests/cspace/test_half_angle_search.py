@@ -9,27 +9,17 @@ from __future__ import annotations
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from reference import rough_terrain
 
 from nozzlepath import Nozzle, ZMap, nl_surface
 from nozzlepath.cspace.printability import _half_angle_test, is_printable
-
-
-def _surface(rng, n: int) -> np.ndarray:
-    z = np.cumsum(np.cumsum(rng.normal(0, 0.04, (n, n)), 0), 1)
-    for _ in range(rng.integers(0, 3)):  # posts and a wall: gaps that only narrow cones close
-        i, j = rng.integers(0, n, 2)
-        z[i, j] += rng.uniform(0.1, 1.5)
-    if rng.random() < 0.3:
-        z[:, rng.integers(0, n):] += rng.uniform(0.2, 1.0)
-    z[rng.random((n, n)) < rng.uniform(0, 0.15)] = np.nan
-    return z
 
 
 @settings(max_examples=25, deadline=None)
 @given(st.integers(0, 2**31 - 1), st.booleans())
 def test_every_answer_is_a_whole_nl_surface_s(seed, with_nls):
     rng = np.random.default_rng(seed)
-    zm = ZMap(_surface(rng, int(rng.integers(8, 28))), 0.1)
+    zm = ZMap(rough_terrain(rng, int(rng.integers(8, 28))), 0.1)
     noz = Nozzle(tip_diameter_mm=float(rng.choice([0.0, 0.3])), half_angle_deg=float(rng.uniform(5, 80)),
                  cone_height_mm=float(rng.uniform(0.2, 1.0)))
     if rng.random() < 0.3:

@@ -14,7 +14,7 @@ import math
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from reference import brute_cspace_points, envelope_cells
+from reference import brute_cspace_points, envelope_cells, rough_terrain
 
 from nozzlepath import Nozzle, ZMap, nl_surface
 from nozzlepath.cspace import field as nlfield
@@ -22,18 +22,6 @@ from nozzlepath.cspace._pyramid import kernel_params, search_line
 
 H = 0.1
 N_T = 1201
-
-
-def _surface(rng, n: int) -> np.ndarray:
-    """Random terrain with what makes the C-space jump: thin tall posts, a wall, holes of no material."""
-    z = np.cumsum(np.cumsum(rng.normal(0, 0.03, (n, n)), 0), 1)
-    for _ in range(rng.integers(0, 4)):
-        i, j = rng.integers(0, n, 2)
-        z[i, j] += rng.uniform(0.2, 2.0)
-    if rng.random() < 0.4:
-        z[:, rng.integers(0, n):] += rng.uniform(0.3, 1.5)
-    z[rng.random((n, n)) < rng.uniform(0, 0.2)] = np.nan
-    return z
 
 
 def _nozzle(rng) -> Nozzle:
@@ -99,7 +87,7 @@ def brute_line_sup(z, nozzle, a, b, za, zb):
 def test_search_line_is_the_exact_supremum_and_never_below_it(seed):
     rng = np.random.default_rng(seed)
     n = int(rng.integers(6, 20))
-    z = _surface(rng, n)
+    z = rough_terrain(rng, n)
     noz = _nozzle(rng)
     nls = nl_surface(ZMap(z, H), noz)
     kp = kernel_params(noz, H)
@@ -145,7 +133,7 @@ def test_line_dev_never_under_reports_a_gouge(seed, stop):
     """The planner's line check against the brute-force C-space of every sample at dense points on the line."""
     rng = np.random.default_rng(seed)
     n = int(rng.integers(8, 24))
-    z = _surface(rng, n)
+    z = rough_terrain(rng, n)
     noz = _nozzle(rng)
     nls = nl_surface(ZMap(z, H), noz)
     span = (n - 1) * H

@@ -7,9 +7,7 @@ import sys
 
 from ..checks import number
 from ..fileio import check_outputs, json_bytes, npy_bytes, png_bytes, write_outputs
-from ..gcode.read import read_gcode
-from ..sim.collision import CollisionParams
-from ..sim.simulate import DEFAULT_BEAD_WIDTH_MM, INTERIOR_MARGIN_MM, SimulationParams, simulate
+from ..sim.defaults import DEFAULT_BEAD_WIDTH_MM, INTERIOR_MARGIN_MM, CollisionParams
 from .common import (
     EXIT_OK,
     add_nozzle_args,
@@ -95,6 +93,9 @@ def _summary(report) -> str:
 
 
 def run(args) -> int:
+    from ..gcode.read import read_gcode
+    from ..sim.simulate import SimulationParams, simulate
+
     offset = parse_xy(args.offset, "--offset")
     nozzle = nozzle_from_args(args)
     params = SimulationParams(offset_mm=offset, z_offset_mm=args.z_offset, bead_width_mm=args.bead_width,

@@ -25,6 +25,9 @@ EXTRUSION_MODELS = ("paper", "bead")
 #: Here, beside the parameters, so the CLI reads it without loading the fall-line kernels.
 QUALITY = MappingProxyType({"pattern": "fall-line", "tol_mm": 0.003, "bead_height_mm": 0.1})
 DEFAULT_BEAD_HEIGHT_MM = 0.2
+#: Widest bead (mm) a G-code annotation or an option may give: beyond any extruder (large-format pellet and DED
+#: heads lay up to about 30 mm), and it bounds the simulator's work per move.
+MAX_BEAD_WIDTH_MM = 50.0
 
 
 def _flag(name, value) -> bool:

@@ -40,12 +40,12 @@ import numba
 import numpy as np
 from scipy import ndimage
 
-from ..checks import number
 from ..cspace._pyramid import kernel_params, search_segment
 from ..cspace.nozzle import Nozzle
 from ..errors import ParameterError
 from ..gcode.read import Moves
 from ..tolerances import BEAD_EDGE_EPS_MM
+from .defaults import CollisionParams
 from .simulate import Beads, _rasterise
 
 #: A sloped move is split until the tip's height varies by at most this (mm) over a piece: pen is exact to it.
@@ -57,32 +57,6 @@ MAX_GRID_NODES = 40_000_000
 _CHUNK = 65536
 #: Move kinds as the kernel reads them.
 _TRAVEL, _EXTRUDE, _VERTICAL, _STILL = 0, 1, 2, 3
-
-
-@dataclass(frozen=True)
-class CollisionParams:
-    """What counts as a collision, and as over-extrusion.
-
-    Parameters
-    ----------
-    tol_mm : float
-        Penetration (>= 0 mm) allowed to an extruding move or a vertical lift/descent (the plan's ``tol``).
-    clearance_mm : float
-        Distance (>= 0 mm) a travel keeps from the material; 0: a travel may graze it, not enter it.
-    overfill_share : float
-        A node over-fills when the plastic per area its columns cannot hold exceeds this share (> 0) of the
-        median bead height.
-    """
-
-    tol_mm: float = 0.01
-    clearance_mm: float = 0.0
-    overfill_share: float = 0.5
-
-    def __post_init__(self):
-        s = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
-        s("tol_mm", number("collision tol", self.tol_mm, low=0.0, high=1000.0))
-        s("clearance_mm", number("travel clearance", self.clearance_mm, low=0.0, high=1000.0))
-        s("overfill_share", number("overfill share", self.overfill_share, low=0.0, low_open=True, high=1000.0))
 
 
 @dataclass(frozen=True)

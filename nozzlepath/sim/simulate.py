@@ -37,12 +37,8 @@ from ..gcode.read import Moves
 from ..paths.bead import MAX_BEAD_WIDTH_MM, bead_height_mm, edge_drop_mm, max_bead_area_mm2
 from ..surface.zmap import ZMap
 from ..tolerances import BEAD_EDGE_EPS_MM, LENGTH_EPS_MM
+from .defaults import DEFAULT_BEAD_WIDTH_MM, INTERIOR_MARGIN_MM
 
-#: Bead width (mm) where neither an option nor a ``;WIDTH:`` annotation gives one: PrusaSlicer's
-#: default for a 0.4 mm nozzle and the planner's default path width.
-DEFAULT_BEAD_WIDTH_MM = 0.45
-#: Default distance (mm) from the part's edge inside which the "interior" metrics are taken.
-INTERIOR_MARGIN_MM = 1.0
 #: Segments rasterised per call of the numba kernel (granularity of the progress bar).
 _CHUNK = 131072
 

@@ -17,7 +17,7 @@ from nozzlepath.cli import VERBS
 
 HEAVY = ("numba", "scipy", "matplotlib")
 # Verbs whose parser still needs modules that import numba at module level (their defaults live there).
-HEAVY_PARSERS = {"slice", "simulate"}
+HEAVY_PARSERS = {"slice"}
 
 PROBE = """
 import contextlib, io, json, sys

@@ -6,8 +6,7 @@ import sys
 
 from ..errors import ParameterError
 from ..fileio import check_outputs, json_bytes, png_bytes, write_outputs
-from ..paths.body import INFILL_PATTERNS, LayerPlan, Staircase
-from ..paths.slice import TOP_PATTERNS, SliceParams
+from ..paths.slice_params import INFILL_PATTERNS, TOP_PATTERNS, LayerPlan, SliceParams, Staircase
 from ..paths.toolpath import MachineParams
 from .common import (
     EXIT_OK,

@@ -18,7 +18,6 @@ stays inside the infill region, so most lines need no travel.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 import shapely
@@ -26,11 +25,12 @@ from shapely import affinity
 from shapely.geometry import LineString, MultiLineString, Polygon
 from skimage import measure
 
-from ..checks import number
-from ..errors import ParameterError
 from ..surface.zmap import ZMap
 from .bead import extrusion_spacing_mm
 from .runs import Run
+from .slice_params import INFILL_PATTERNS as INFILL_PATTERNS  # the parameter records live without geometry
+from .slice_params import LayerPlan
+from .slice_params import Staircase as Staircase
 
 #: Field value given to nodes without material when contouring (mm): so far below zero that the contour
 #: meets the part's edge within 1e-9 cells of its last node.
@@ -39,111 +39,6 @@ _OUTSIDE = -1.0e12
 INFILL_OVERLAP = 0.25
 #: Polygons thinner than this share of the bead width vanish when inset and are not printed.
 _SLIVER = 0.05
-INFILL_PATTERNS = ("rectilinear", "grid")
-
-
-@dataclass(frozen=True)
-class Staircase:
-    """Heights of the planar layers and the skin above them (mm).
-
-    Parameters
-    ----------
-    first_layer_mm, layer_mm : float
-        First layer's height and every later layer's (> 0).
-    skin_layers : int
-        Number N of conformal shells (>= 1); their total thickness is ``skin_layers * skin_mm``.
-    skin_mm : float
-        Shell thickness h_skin (> 0); shell j (1 = lowest) lies on S - (N - j) * h_skin.
-    min_bead_mm, max_bead_mm : float
-        Bead height range of the shells: min <= skin_mm <= max (so the layers nest).
-    """
-
-    first_layer_mm: float = 0.2
-    layer_mm: float = 0.2
-    skin_layers: int = 3
-    skin_mm: float = 0.1
-    min_bead_mm: float = 0.05
-    max_bead_mm: float = 0.3
-
-    def __post_init__(self):
-        s = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
-        s("first_layer_mm", number("first_layer_height_mm", self.first_layer_mm, low=0.0, low_open=True))
-        s("layer_mm", number("layer_height_mm", self.layer_mm, low=0.0, low_open=True))
-        s("skin_layers", number("skin_layers", self.skin_layers, low=1, high=50, integer=True))
-        s("skin_mm", number("skin_height_mm", self.skin_mm, low=0.0, low_open=True))
-        s("min_bead_mm", number("min_bead_height_mm", self.min_bead_mm, low=0.0, low_open=True))
-        s("max_bead_mm", number("max_bead_height_mm", self.max_bead_mm, low=0.0, low_open=True))
-        if not self.min_bead_mm <= self.skin_mm <= self.max_bead_mm:
-            raise ParameterError(f"min_bead_height_mm <= skin_height_mm <= max_bead_height_mm must hold, got "
-                                 f"{self.min_bead_mm:g}, {self.skin_mm:g}, {self.max_bead_mm:g}")
-
-    @property
-    def skin_total_mm(self) -> float:
-        """T_skin: the shells' total thickness, mm."""
-        return self.skin_layers * self.skin_mm
-
-    def shell_offset_mm(self, shell: int) -> float:
-        """How far shell ``shell`` (1..N) lies below S, mm."""
-        return (self.skin_layers - shell) * self.skin_mm
-
-    def tops_mm(self, z_max_mm: float) -> np.ndarray:
-        """Layer tops z_0 < z_1 < ... up to ``z_max_mm`` (mm), each rounded to 1e-9 mm."""
-        if z_max_mm < self.first_layer_mm:
-            return np.zeros(0)
-        n = int(math.floor((z_max_mm - self.first_layer_mm) / self.layer_mm + 1e-9)) + 1
-        return np.round(self.first_layer_mm + self.layer_mm * np.arange(n), 9)
-
-    def layer_field(self, s_mm, tops_mm: np.ndarray, k: int):
-        """Field >= 0 where layer k is printed, for design heights ``s_mm`` (continuous in S, mm)."""
-        s = np.asarray(s_mm, dtype=float)
-        z, z_prev = tops_mm[k], (tops_mm[k - 1] if k > 0 else 0.0)
-        s1 = s - self.shell_offset_mm(1)
-        extra = np.minimum(s1 - self.min_bead_mm - z, s1 - self.max_bead_mm - z_prev)
-        return np.maximum(s - self.skin_total_mm - z, extra)
-
-    def layer_count(self, s_mm, tops_mm: np.ndarray):
-        """Number of planar layers printed under design heights ``s_mm`` (int64, same shape; 0 where NaN).
-
-        Both conditions of the module docstring hold for a prefix of the layers, so the count is the
-        longer prefix: layers with z_k <= S - T_skin, and layers with z_k <= S_1 - min bead whose
-        layer below (the bed for k = 0) has z_{k-1} <= S_1 - max bead.
-        """
-        s = np.asarray(s_mm, dtype=float)
-        ok = np.isfinite(s)
-        s = np.where(ok, s, -np.inf)
-        s1 = s - self.shell_offset_mm(1)
-        n_a = np.searchsorted(tops_mm, s - self.skin_total_mm, side="right")
-        c1 = np.searchsorted(tops_mm, s1 - self.min_bead_mm, side="right")
-        c2 = np.searchsorted(tops_mm, s1 - self.max_bead_mm, side="right")
-        n_b = np.where(s1 - self.max_bead_mm >= 0, np.minimum(c1, c2 + 1), 0)
-        return np.where(ok, np.maximum(n_a, n_b), 0).astype(np.int64)
-
-    def floor_mm(self, s_mm, tops_mm: np.ndarray):
-        """Top of the planar body under design heights ``s_mm`` (0: the bed), mm; same shape as ``s_mm``."""
-        count = self.layer_count(s_mm, tops_mm)
-        return np.where(count > 0, tops_mm[np.maximum(count - 1, 0)], 0.0)
-
-    def shell_height_mm(self, s_mm, tops_mm: np.ndarray, shell: int):
-        """Bead height and kind of floor of shell ``shell`` over design heights ``s_mm`` (arrays of its shape).
-
-        Under the shell lies the planar body (or the bed) or the shells from the lowest printed one
-        up. The height is the shell's surface minus that floor (mm); a lower shell thinner than
-        ``min_bead_mm`` is left to the shell above, which then fills from the same floor; a height
-        below ``min_bead_mm`` means the shell is not printed there. The kind (int64) is
-        64 x the number of planar layers below + the lowest shell printed below (0: none): it
-        changes exactly where the floor steps.
-        """
-        s = np.asarray(s_mm, dtype=float)
-        count = self.layer_count(s, tops_mm)
-        floor = np.where(count > 0, tops_mm[np.maximum(count - 1, 0)], 0.0)
-        first = np.zeros(s.shape, dtype=np.int64)
-        for j in range(1, shell + 1):
-            t = s - self.shell_offset_mm(j) - floor
-            if j < shell:
-                printed = t >= self.min_bead_mm
-                floor = np.where(printed, floor + t, floor)
-                first = np.where(printed & (first == 0), j, first)
-        return t, 64 * count + first
 
 
 def region(zmap: ZMap, field: np.ndarray, *, simplify_mm: float | None = None):
@@ -272,28 +167,6 @@ def _ring_from(xy: np.ndarray, pos) -> np.ndarray:
     k = int(np.argmin(np.hypot(ring[:, 0] - pos[0], ring[:, 1] - pos[1])))
     ring = np.roll(ring, -k, axis=0)
     return np.vstack((ring, ring[:1]))
-
-
-@dataclass(frozen=True)
-class LayerPlan:
-    """How a planar layer is filled (mm, percent, degrees)."""
-
-    width_mm: float = 0.45
-    perimeters: int = 2
-    infill_density_pct: float = 15.0
-    infill_pattern: str = "rectilinear"
-    bottom_layers: int = 3
-    support_layers: int = 2
-
-    def __post_init__(self):
-        s = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
-        s("width_mm", number("width_mm", self.width_mm, low=0.0, low_open=True))
-        s("perimeters", number("perimeters", self.perimeters, low=0, high=50, integer=True))
-        s("infill_density_pct", number("infill_density_pct", self.infill_density_pct, low=0.0, high=100.0))
-        if self.infill_pattern not in INFILL_PATTERNS:
-            raise ParameterError(f"infill_pattern must be one of {INFILL_PATTERNS}, got {self.infill_pattern!r}")
-        s("bottom_layers", number("bottom_layers", self.bottom_layers, low=0, high=10_000, integer=True))
-        s("support_layers", number("support_layers", self.support_layers, low=0, high=10_000, integer=True))
 
 
 def layer_runs(k: int, z_mm: float, height_mm: float, area_k, above, plan: LayerPlan, start_xy) -> list[Run]:

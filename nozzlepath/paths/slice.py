@@ -21,90 +21,22 @@ import numpy as np
 from shapely.geometry import Polygon
 from tqdm import tqdm
 
-from ..checks import number
 from ..cspace.nlsurface import nl_surface
 from ..cspace.nozzle import Nozzle
 from ..cspace.printability import check_printability
 from ..errors import ParameterError, SurfaceError, UnprintableError
 from ..surface.zmap import ZMap
 from .bead import extrusion_spacing_mm
-from .body import LayerPlan, Staircase, infill_area, layer_runs, perimeter_rings, planar_travel, polygons, region
-from .fall_line import QUALITY, plan_top
+from .body import Staircase, infill_area, layer_runs, perimeter_rings, planar_travel, polygons, region
+from .fall_line import plan_top
 from .laid import ride_laid
 from .planner import plan
 from .runs import FEATURES, Run, polyline_mm
 from .shells import BeadRule, link_runs, pick_schedule, shell_runs, shell_zmap
+from .slice_params import TOP_PATTERNS as TOP_PATTERNS  # the parameter records live without kernels
+from .slice_params import SliceParams
 from .toolpath import ExtrusionParams, Pass, PlanParams
 from .travel import approach, lift_off, travel_between
-
-#: Patterns of the top shell: the planner's XY-parallel raster, or fall-line paths (:mod:`nozzlepath.paths.fall_line`).
-TOP_PATTERNS = ("fall-line", "raster")
-
-
-@dataclass(frozen=True)
-class SliceParams:
-    """Everything :func:`slice_part` needs besides the surface and the nozzle (mm, degrees, percent).
-
-    Parameters
-    ----------
-    stair : Staircase
-        Layer heights and the skin (shells, their thickness and bead range).
-    layers : LayerPlan
-        Width, perimeters, infill and solid layers of the planar body (and the shells' width and perimeters).
-    lambda_max_mm, tol_mm : float
-        The shells' planner: largest step between NL-points and the chord / line-check tolerance (> 0).
-    reach_tol_mm : float or None
-        Largest tip-to-design gap the printability check accepts (> 0); None: ``tol_mm``.
-    skin_angle_deg : float
-        Raster direction of the top shell; the shells below alternate by 90 degrees.
-    top_pattern : str
-        Pattern of the top shell (:data:`TOP_PATTERNS`); default fall-line, the smoother top (README, slice).
-    top_tol_mm : float
-        Chord and line-check tolerance of the fall-line top shell (> 0); default the quality preset's
-        (:data:`nozzlepath.paths.fall_line.QUALITY`). The raster top and the inner shells use ``tol_mm``.
-    allow_unprintable : bool
-        Print the shells on their NL-surfaces even where the nozzle cannot reach the design.
-    z_hop_mm : float
-        Travel height (> 0) above everything printed along a travel.
-    """
-
-    stair: Staircase = field(default_factory=Staircase)
-    layers: LayerPlan = field(default_factory=LayerPlan)
-    lambda_max_mm: float = 2.0
-    tol_mm: float = 0.01
-    reach_tol_mm: float | None = None
-    skin_angle_deg: float = 0.0
-    top_pattern: str = "fall-line"
-    top_tol_mm: float = QUALITY["tol_mm"]
-    allow_unprintable: bool = False
-    z_hop_mm: float = 0.4
-
-    def __post_init__(self):
-        s = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
-        if not isinstance(self.stair, Staircase) or not isinstance(self.layers, LayerPlan):
-            raise ParameterError("stair must be a Staircase and layers a LayerPlan")
-        s("lambda_max_mm", number("lambda_max_mm", self.lambda_max_mm, low=0.0, low_open=True))
-        s("tol_mm", number("tol_mm", self.tol_mm, low=0.0, low_open=True))
-        if self.reach_tol_mm is not None:
-            s("reach_tol_mm", number("reach_tol_mm", self.reach_tol_mm, low=0.0, low_open=True))
-        s("skin_angle_deg", number("skin_angle_deg", self.skin_angle_deg))
-        s("top_tol_mm", number("top_tol_mm", self.top_tol_mm, low=0.0, low_open=True))
-        if self.top_pattern not in TOP_PATTERNS:
-            raise ParameterError(f"top_pattern must be one of {TOP_PATTERNS}, got {self.top_pattern!r}")
-        if not isinstance(self.allow_unprintable, bool):
-            raise ParameterError(f"allow_unprintable must be True or False, got {self.allow_unprintable!r}")
-        s("z_hop_mm", number("z_hop_mm", self.z_hop_mm, low=0.0, low_open=True))
-        if self.layers.width_mm < self.stair.max_bead_mm:
-            raise ParameterError(f"max_bead_height_mm ({self.stair.max_bead_mm:g}) must not exceed the bead width "
-                                 f"width_mm ({self.layers.width_mm:g}): a bead cannot be taller than wide")
-        if self.layers.width_mm < max(self.stair.first_layer_mm, self.stair.layer_mm):
-            raise ParameterError("layer heights must not exceed the bead width width_mm "
-                                 f"({self.layers.width_mm:g}), got {self.stair.first_layer_mm:g} and "
-                                 f"{self.stair.layer_mm:g}")
-
-    def shell_angle_deg(self, shell: int) -> float:
-        """Raster direction of shell ``shell`` (1..N): the top's, turned 90 degrees on every shell below."""
-        return self.skin_angle_deg + 90.0 * ((self.stair.skin_layers - shell) % 2)
 
 
 @dataclass(frozen=True)

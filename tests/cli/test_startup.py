@@ -16,8 +16,6 @@ import pytest
 from nozzlepath.cli import VERBS
 
 HEAVY = ("numba", "scipy", "matplotlib")
-# Verbs whose parser still needs modules that import numba at module level (their defaults live there).
-HEAVY_PARSERS = {"slice"}
 
 PROBE = """
 import contextlib, io, json, sys
@@ -57,14 +55,14 @@ def test_top_level_help_lists_every_verb_with_its_summary():
     assert "printability check: unreachable area" in text  # check's own help=, read without importing it
 
 
-@pytest.mark.parametrize("verb", [v for v in VERBS if v not in HEAVY_PARSERS])
+@pytest.mark.parametrize("verb", VERBS)
 def test_verb_help_loads_no_numba(verb):
     r = _probe([verb, "--help"])
     assert r["code"] == 0
     assert r["loaded"] == []
 
 
-@pytest.mark.parametrize("verb", [v for v in VERBS if v not in HEAVY_PARSERS])
+@pytest.mark.parametrize("verb", VERBS)
 def test_verb_argument_error_loads_no_numba(verb):
     r = _probe([verb, "--spacing", "abc"])
     assert r["code"] == 2 and "--spacing" in r["stderr"]

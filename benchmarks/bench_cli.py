@@ -52,6 +52,8 @@ def main(argv=None) -> int:
              py + ["-c", "from nozzlepath.cli import build_parser; build_parser()"], (0,)),
             ("nozzlepath --help", cli + ["--help"], (0,)),
             ("nozzlepath check --help", cli + ["check", "--help"], (0,)),
+            ("nozzlepath slice --help", cli + ["slice", "--help"], (0,)),
+            ("nozzlepath simulate --help", cli + ["simulate", "--help"], (0,)),
             ("nozzlepath check --tol -1 (argument error)", cli + ["check", DOME, "--tol", "-1"], (2,)),
             ("nozzlepath check dome 401x401", cli + ["check", DOME], (0,)),
             ("nozzlepath plan dome 401x401", cli + ["plan", DOME, "-o", os.path.join(tmp, "d.gcode"), "--quiet"],

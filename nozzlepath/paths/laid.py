@@ -16,7 +16,11 @@ and lifts the later runs' tips to the exact C-space of those nodes
 tolerance lower (the G-code's 1 um rounding of both heights stays inside the rest). Raising a tip only
 moves the nozzle away from everything below it, so the shell's own guarantee stays; the raised stretch
 is a chain of points :data:`RAISE_STEP_MM` apart, each at the highest need over its two neighbouring
-pieces, so the straight lines between them clear every sample of the need.
+pieces, so the straight lines between them clear every sample of the need. A segment is raised only where
+that takes at most ``max_raise_mm`` (the slicer: half a shell height), so the shell's beads stay under the
+next shell's surface; on slopes the cone cannot reach, where level bead tops stand far above S_j, raises
+without that bound piled up from run to run (peaks: 1.8 mm), and capped ones only lifted beads into later
+moves (peaks' raster: 6,434 -> 19,006 colliding moves), so those segments stay as planned.
 """
 
 from __future__ import annotations
@@ -77,8 +81,10 @@ def _samples(p: np.ndarray, step_mm: float, seg: np.ndarray, t0: np.ndarray, t1:
     return p[k] + t[:, None] * (p[k + 1] - p[k]), k, t, span
 
 
-def _raise_run(run: Run, pyr, kp, zmap: ZMap, sample_mm: float, slack_mm: float, lipschitz: float) -> tuple[Run, int]:
-    """``run`` with every segment that passes more than ``slack_mm`` under the obstacles' C-space raised onto it.
+def _raise_run(run: Run, pyr, kp, zmap: ZMap, sample_mm: float, slack_mm: float, lipschitz: float,
+               cap_mm: float) -> tuple[Run, int]:
+    """``run`` with every segment that passes more than ``slack_mm`` under the obstacles' C-space raised onto it,
+    where that takes at most ``cap_mm`` (a segment that would need more is left as it was).
 
     The need (that C-space minus the tip's height) changes by at most ``lipschitz`` per mm along a segment:
     spans are sampled at a quarter grid spacing, and those where the need could pass ``slack_mm`` between
@@ -102,9 +108,10 @@ def _raise_run(run: Run, pyr, kp, zmap: ZMap, sample_mm: float, slack_mm: float,
         step = max(step / 5.0, sample_mm)
     over = np.zeros(n_seg, bool)
     over[k[need > q[:, 2] + slack_mm]] = True
+    over[k[need > q[:, 2] + cap_mm]] = False  # out of reach of a bounded raise: left as planned
     if not over.any():
         return run, 0
-    need, seg_of = np.maximum(need, q[:, 2]), k
+    need, seg_of = np.clip(need, q[:, 2], q[:, 2] + cap_mm), k
     pts, heights = [p[:1]], []
     for k in range(len(p) - 1):
         a, b = p[k], p[k + 1]
@@ -119,7 +126,8 @@ def _raise_run(run: Run, pyr, kp, zmap: ZMap, sample_mm: float, slack_mm: float,
         np.maximum.at(top, piece, need[on])
         # each point of the chain at the highest need over the pieces either side: the lines clear every sample
         chain = a + (np.arange(m + 1) / m)[:, None] * (b - a)
-        chain[:, 2] = np.maximum(chain[:, 2], np.concatenate(([top[0]], np.maximum(top[:-1], top[1:]), [top[-1]])))
+        lift = np.concatenate(([top[0]], np.maximum(top[:-1], top[1:]), [top[-1]])) - chain[:, 2]
+        chain[:, 2] += np.clip(lift, 0.0, cap_mm)
         chain[0, 2] = max(chain[0, 2], pts[-1][-1, 2])
         pts[-1] = np.vstack((pts[-1][:-1], chain[:1]))
         pts.append(chain[1:])
@@ -128,7 +136,7 @@ def _raise_run(run: Run, pyr, kp, zmap: ZMap, sample_mm: float, slack_mm: float,
                 run.shell), int(over.sum()))
 
 
-def ride_laid(runs, surface: ZMap, nozzle: Nozzle, tol_mm: float) -> tuple[list[Run], int]:
+def ride_laid(runs, surface: ZMap, nozzle: Nozzle, tol_mm: float, max_raise_mm: float) -> tuple[list[Run], int]:
     """One shell's ``runs`` (print order), each raised over the beads of those before it (module docstring).
 
     Parameters
@@ -141,6 +149,10 @@ def ride_laid(runs, surface: ZMap, nozzle: Nozzle, tol_mm: float) -> tuple[list[
     tol_mm : float
         The shell's tolerance: a tip more than ``RAISE_SHARE * tol_mm`` below the C-space of the beads that
         stand above S_j is raised onto it.
+    max_raise_mm : float
+        Most a tip is raised (mm): the shell's beads stay this close to S_j, under the next shell's surface
+        (the slicer passes half a shell height). A segment that would need more (slopes steeper than the cone
+        reaches, where level bead tops stand far above S_j) is left as planned, and the self-check reports it.
 
     Returns
     -------
@@ -164,7 +176,7 @@ def ride_laid(runs, surface: ZMap, nozzle: Nozzle, tol_mm: float) -> tuple[list[
         if obstacles[window].any():
             if built_for != changes:
                 pyr, built_for = build_pyramids(np.where(obstacles, laid, -np.inf), nozzle, h), changes
-            run, n = _raise_run(run, pyr, kp, surface, sample, slack, 2.0 * nozzle.cone_slope)
+            run, n = _raise_run(run, pyr, kp, surface, sample, slack, 2.0 * nozzle.cone_slope, max_raise_mm)
             raised += n
         out.append(run)
         top, _, _ = rasterise(laid_beads(run, surface.origin_mm, nozzle.filament_diameter_mm), surface)

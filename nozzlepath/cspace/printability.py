@@ -54,6 +54,17 @@ def min_real_half_angle_deg(nozzle: Nozzle) -> float:
     return max(MIN_HALF_ANGLE_DEG, math.degrees(math.atan(rise / nozzle.cone_height_mm)))
 
 
+def max_half_angle_deg(nozzle: Nozzle) -> float:
+    """Widest half-angle (deg) the search tries with the nozzle's other parts unchanged: :data:`MAX_HALF_ANGLE_DEG`,
+    or less where a shoulder (``body_diameter_mm``) must stay at least as wide as the cone's top."""
+    if nozzle.body_diameter_mm is None:
+        return MAX_HALF_ANGLE_DEG
+    widest = math.degrees(math.atan((nozzle.body_diameter_mm / 2 - nozzle.tip_radius_mm) / nozzle.cone_height_mm))
+    while 2 * nozzle.replace(body_diameter_mm=None, half_angle_deg=widest).cone_radius_mm > nozzle.body_diameter_mm:
+        widest -= 1e-9  # the tangent's rounding may put the cone's top a hair outside the shoulder
+    return min(widest, MAX_HALF_ANGLE_DEG)
+
+
 def validate_tol(tol_mm) -> float:
     return number("tol (mm)", tol_mm, low=0, low_open=True)
 
@@ -237,7 +248,8 @@ def max_printable_half_angle(zmap, nozzle: Nozzle, tol_mm: float, max_slope: flo
     reason says so. ``nls``: the NL-surface of ``nozzle``, if at hand (it spares work, not a result).
     """
     ok = _half_angle_test(zmap, nozzle, tol_mm, nls)
-    real = min_real_half_angle_deg(nozzle)
+    widest = max_half_angle_deg(nozzle)
+    real = min(min_real_half_angle_deg(nozzle), widest)
     if real > MIN_HALF_ANGLE_DEG and not ok(real) and ok(MIN_HALF_ANGLE_DEG):
         lo, hi = MIN_HALF_ANGLE_DEG, real
         while hi - lo > HALF_ANGLE_RESOLUTION_DEG:
@@ -262,11 +274,11 @@ def max_printable_half_angle(zmap, nozzle: Nozzle, tol_mm: float, max_slope: flo
         return None, reason
     # Bracket upward from the slope's hint in growing steps: very wide cones reach across the whole
     # map and make each ITO costly, so they are only tried when the narrower ones print.
-    step, hi = 2.0, min(max(90.0 - max_slope, lo) + 1.0, MAX_HALF_ANGLE_DEG)
+    step, hi = 2.0, min(max(90.0 - max_slope, lo) + 1.0, widest)
     while ok(hi):
-        if hi >= MAX_HALF_ANGLE_DEG:
+        if hi >= widest:
             return hi, None
-        lo, hi, step = hi, min(hi + step, MAX_HALF_ANGLE_DEG), 2 * step
+        lo, hi, step = hi, min(hi + step, widest), 2 * step
     while hi - lo > HALF_ANGLE_RESOLUTION_DEG:
         mid = 0.5 * (lo + hi)
         if ok(mid):

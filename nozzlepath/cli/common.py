@@ -71,6 +71,26 @@ _NOZZLE_MESSAGE_FIELDS = (("tip_diameter", ("tip_diameter",)), ("half_angle", ("
                           ("filament_diameter", ("filament_diameter",)))
 
 
+def add_feed_args(group, machine) -> None:
+    """--feed, --travel-feed, --offset, --z-offset: the machine flags of every verb that writes G-code
+    (defaults from ``machine``, a MachineParams)."""
+    group.add_argument("--feed", type=float, default=machine.feed_mm_min, metavar="MM_MIN",
+                       help=f"print feed rate of G1 moves (default {machine.feed_mm_min:g})")
+    group.add_argument("--travel-feed", type=float, default=machine.travel_feed_mm_min, metavar="MM_MIN",
+                       help=f"travel feed rate of G0 moves (default {machine.travel_feed_mm_min:g})")
+    group.add_argument("--offset", metavar="X,Y", help="G-code X,Y of grid node (0, 0) in mm (default 0,0)")
+    group.add_argument("--z-offset", type=float, default=machine.z_offset_mm, metavar="MM",
+                       help="added to every Z (default 0)")
+
+
+def add_report_args(p: argparse.ArgumentParser, *, json_help: str, plot_help: str) -> None:
+    """The "reports" group: --json, --plot and --quiet."""
+    o = p.add_argument_group("reports")
+    o.add_argument("--json", metavar="REPORT", help=json_help)
+    o.add_argument("--plot", metavar="PNG", help=plot_help)
+    o.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
 def nozzle_from_args(args) -> Nozzle:
     """The nozzle of ``--nozzle FILE`` with the nozzle flags over it; a refusal names the flag the user typed."""
     base = load_nozzle(args.nozzle) if args.nozzle else Nozzle()

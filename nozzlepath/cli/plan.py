@@ -9,7 +9,9 @@ from ..fileio import check_outputs, json_bytes, png_bytes, read_input, write_out
 from ..paths.toolpath import EXTRUSION_MODELS, PATTERNS, QUALITY, ExtrusionParams, MachineParams, PlanParams
 from .common import (
     EXIT_OK,
+    add_feed_args,
     add_nozzle_args,
+    add_report_args,
     add_surface_args,
     nozzle_from_args,
     parse_xy,
@@ -82,19 +84,12 @@ def add_parser(sub):
                    help="filament retracted before each travel and restored after it (default: the printer's; "
                         "0 with --printer none)")
     m = p.add_argument_group("machine")
-    m.add_argument("--feed", type=float, default=_M.feed_mm_min, metavar="MM_MIN",
-                   help=f"print feed rate of G1 moves (default {_M.feed_mm_min:g})")
-    m.add_argument("--travel-feed", type=float, default=_M.travel_feed_mm_min, metavar="MM_MIN",
-                   help=f"travel feed rate of G0 moves (default {_M.travel_feed_mm_min:g})")
+    add_feed_args(m, _M)
     m.add_argument("--header", metavar="FILE", help="machine-specific start G-code placed before the generic header")
     m.add_argument("--footer", metavar="FILE", help="machine-specific end G-code placed after the generic footer")
-    m.add_argument("--offset", metavar="X,Y", help="G-code X,Y of grid node (0, 0) in mm (default 0,0)")
-    m.add_argument("--z-offset", type=float, default=_M.z_offset_mm, metavar="MM", help="added to every Z (default 0)")
     add_printer_args(p)
-    o = p.add_argument_group("reports")
-    o.add_argument("--json", metavar="REPORT", help="write the plan report as JSON (keys in the README)")
-    o.add_argument("--plot", metavar="PNG", help="plot NL-points and NL-lines over the surface, and E per NL-point")
-    o.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_report_args(p, json_help="write the plan report as JSON (keys in the README)",
+                    plot_help="plot NL-points and NL-lines over the surface, and E per NL-point")
     return p
 
 

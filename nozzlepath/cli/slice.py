@@ -10,7 +10,9 @@ from ..paths.slice_params import INFILL_PATTERNS, TOP_PATTERNS, LayerPlan, Slice
 from ..paths.toolpath import MachineParams
 from .common import (
     EXIT_OK,
+    add_feed_args,
     add_nozzle_args,
+    add_report_args,
     add_surface_args,
     nozzle_from_args,
     parse_xy,
@@ -97,18 +99,11 @@ def add_parser(sub):
     m.add_argument("--retract-min-travel", type=float, default=_M.retract_min_travel_mm, metavar="MM",
                    help="travels shorter than this are not retracted, as PrusaSlicer's retract_before_travel "
                         f"(default {_M.retract_min_travel_mm:g})")
-    m.add_argument("--feed", type=float, default=_M.feed_mm_min, metavar="MM_MIN",
-                   help=f"print feed rate (default {_M.feed_mm_min:g})")
-    m.add_argument("--travel-feed", type=float, default=_M.travel_feed_mm_min, metavar="MM_MIN",
-                   help=f"travel feed rate (default {_M.travel_feed_mm_min:g})")
     m.add_argument("--relative-e", action="store_true", help="relative E (M83) instead of absolute (M82)")
-    m.add_argument("--offset", metavar="X,Y", help="G-code X,Y of grid node (0, 0) in mm (default 0,0)")
-    m.add_argument("--z-offset", type=float, default=_M.z_offset_mm, metavar="MM", help="added to every Z (default 0)")
+    add_feed_args(m, _M)
     add_printer_args(p)
-    o = p.add_argument_group("reports")
-    o.add_argument("--json", metavar="REPORT", help="write the slice report as JSON (keys in the README)")
-    o.add_argument("--plot", metavar="PNG", help="plot a cross-section of the part and the top shell's paths")
-    o.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_report_args(p, json_help="write the slice report as JSON (keys in the README)",
+                    plot_help="plot a cross-section of the part and the top shell's paths")
     return p
 
 

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..tolerances import REL_EPS
 from .printer import MotionLimits
 from .read import Moves, parse_gcode
 
@@ -55,6 +56,8 @@ def axis_limited_feed_mm_min(delta_mm, de_mm, feed_mm_min, limits: MotionLimits)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         per_axis = 60.0 * np.asarray(limits.max_feed_mm_s) * path[:, None] / axes
     cap = np.minimum(cap, np.nanmin(np.where(axes > 0, per_axis, np.inf), axis=1))
+    # A cap a float rounding below a whole feed (60 * 25 * 1.5e-186 / 1.5e-186 = 1499.9999999999998) keeps it.
+    cap = cap * (1.0 + REL_EPS)
     return np.where(feed > cap, np.floor(cap), feed)
 
 

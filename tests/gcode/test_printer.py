@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 from _toolpaths import BARE_MACHINES, DATA, stored_toolpath
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from nozzlepath.cli import main
@@ -212,6 +212,7 @@ def test_no_axis_exceeds_its_maximum_and_e_per_mm_is_kept(name):
 
 @settings(max_examples=200, deadline=None)
 @given(st.lists(st.floats(-50, 50), min_size=4, max_size=4), st.floats(1, 30000))
+@example(d=[0.0, 0.0, 0.0, 1.5196767960668836e-186], feed=1500.0)  # a cap a rounding below 1500
 def test_axis_limited_feed_is_the_largest_whole_feed_within_every_limit(d, feed):
     lim = MotionLimits(max_velocity_mm_s=250, max_feed_mm_s=(200, 150, 5, 25))
     f = float(axis_limited_feed_mm_min([d[:3]], [d[3]], [feed], lim)[0])

@@ -42,8 +42,8 @@ def add_parser(sub):
         help="slice the whole part: planar layers under conformal non-planar skin shells, one G-code file",
         description="Slice the solid between the bed (z = 0) and the surface: planar layers with perimeters and "
                     "infill under --skin-layers conformal shells planned on the nozzle's C-space, every move "
-                    "collision-free. Exit 0 done, 2 bad input, 3 unprintable top (unless --allow-unprintable). "
-                    "No file is written on failure.",
+                    "checked against everything printed before it. Exit 0 done, 2 bad input, 3 unprintable top "
+                    "(unless --allow-unprintable). No file is written on failure.",
     )
     add_surface_args(p)
     add_nozzle_args(p)
@@ -202,7 +202,7 @@ def run(args) -> int:
     report.update(travel_report(part.travels), printer=printer.name if printer else "none")
     if rendered.est_print_time_s is not None:
         report["est_print_time_s"] = rendered.est_print_time_s
-    if args.json:
+    if args.json or not report["printable"]:  # an unprintable top is always checked: the user must know
         report["self_check"] = self_check(rendered.text, zmap, nozzle, params, machine, quiet=args.quiet)
     require_finite_report(report, "--feed, --travel-feed, --retract, --z-hop")
     figure = None
@@ -218,6 +218,14 @@ def run(args) -> int:
           f"{r['moves']['total']} moves; extrude {r['extruded_length_mm']:.0f} mm, filament {r['filament_mm']:.0f} mm; "
           f"about {r['est_print_time_s'] / 60:.0f} min -> {args.output}")
     if not r["printable"]:
-        print(f"warning: the nozzle cannot reach {100 * r['unreachable_fraction']:.2f} % of the top "
-              "(printed on the NL-surface anyway: collision-free, but off the design there)", file=sys.stderr)
+        from ..cspace.printability import percent_text
+
+        print(f"warning: the nozzle cannot reach {percent_text(r['unreachable_fraction'])} % of the top "
+              "(printed on the NL-surface anyway, off the design there)", file=sys.stderr)
+    check = r.get("self_check")
+    if check and check["collisions"]:
+        w = check["worst"]
+        print(f"warning: the self-check found {check['collisions']} moves pressing into material printed before "
+              f"them (worst {w['penetration_mm']:.3f} mm, {w['kind']}, G-code line {w['line']}): do not print this "
+              "file unattended", file=sys.stderr)
     return EXIT_OK

@@ -204,3 +204,24 @@ def test_only_travels_as_long_as_the_retract_min_travel_are_retracted(tmp_path, 
         assert (~retracted).any()  # the short hops between neighbouring runs go unretracted
     else:
         assert retracted.all()
+
+
+def test_unprintable_slice_is_self_checked_and_its_collisions_are_reported(tmp_path, capsys, monkeypatch):
+    import nozzlepath.cli.slice as slice_cli
+
+    calls = []
+
+    def fake_check(*args, **kwargs):
+        calls.append(1)
+        return {"collisions": 7, "worst": {"penetration_mm": 0.2331, "kind": "extruding", "line": 108452}}
+
+    monkeypatch.setattr(slice_cli, "self_check", fake_check)
+    y, x = np.mgrid[0:41, 0:41] * H
+    path = tmp_path / "post.npy"
+    np.save(path, np.where(np.hypot(x - 4, y - 4) < 1.0, 4.0, 1.0))
+    out = tmp_path / "post.gcode"
+    assert main(["slice", str(path), "--spacing", str(H), "-o", str(out), "--quiet", "--allow-unprintable"]) == 0
+    assert calls == [1]  # checked without --json: an unprintable top is where collisions come from
+    err = capsys.readouterr().err
+    assert "self-check found 7 moves" in err and "0.233 mm" in err and "line 108452" in err
+    assert "collision-free" not in err

@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
+import json
 import math
-import os
-import re
-import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -143,47 +140,20 @@ def test_look_ahead_equals_a_brute_force_velocity_profile(steps):
     assert math.isclose(_time(lines, lim), ref, rel_tol=2e-3)
 
 
-KLIPPER = Path(os.environ.get("NOZZLEPATH_KLIPPER", Path(__file__).resolve().parents[3] / "shared" / "tools"
-                              / "klipper" / "run.sh"))
+DATA = Path(__file__).resolve().parents[1] / "data"
+KLIPPER_TIMES = json.loads((DATA / "klipper_times.json").read_text())
 
 
-def _klipper(printer, path) -> float | None:
-    out = subprocess.run([str(KLIPPER), printer, str(path)], capture_output=True, text=True, timeout=900)
-    m = re.search(r"print_time_s=([0-9.]+)", out.stdout)
-    return float(m.group(1)) if m else None
-
-
-def _random_file(rng) -> str:
-    lines, x, y, e = ["G28", "G90", "M82", "G92 E0", "G1 Z5 F600"], 100.0, 100.0, 0.0
-    for k in range(300):
-        x1, y1 = (float(np.clip(c + rng.normal(0, 8), 5, 200)) for c in (x, y))
-        if k % 50 == 0:
-            lines.append(f"G0 Z{rng.uniform(1, 20):.3f} F3000")
-        if k % 20 == 0:
-            lines += [f"G1 E{e - 1:.4f} F2400", f"G0 X{x1:.3f} Y{y1:.3f} F9000", f"G1 E{e:.4f} F2400"]
-        else:
-            e += 0.03 * math.hypot(x1 - x, y1 - y)
-            lines.append(f"G1 X{x1:.3f} Y{y1:.3f} E{e:.4f} F{int(rng.choice([1200, 3000, 6000]))}")
-        x, y = x1, y1
-    return "\n".join(lines) + "\n"
-
-
-@pytest.mark.skipif(not KLIPPER.exists(), reason=f"Klipper batch runner not found at {KLIPPER} "
-                    "(set NOZZLEPATH_KLIPPER to shared/tools/klipper/run.sh)")
-@pytest.mark.skipif(shutil.which("gcc") is None, reason="Klipper's C helper needs gcc")
-def test_within_one_percent_of_klippers_planner(tmp_path):
-    """Klipper (stock Ender 3 config) on a random file of moves, retractions and Z changes; G28 alone subtracted."""
-    f, base = tmp_path / "r.gcode", tmp_path / "base.gcode"
-    f.write_text(_random_file(np.random.default_rng(3)))
-    base.write_text("G28\n")
-    ours_lim = MotionLimits(max_velocity_mm_s=300, accel_mm_s2=3000, max_feed_mm_s=(300, 300, 5, 79.8),
-                            max_accel_mm_s2=(3000, 3000, 100, 798), square_corner_velocity_mm_s=5,
-                            minimum_cruise_ratio=0.5, extruder_corner_velocity_mm_s=1.0)
-    total, start = _klipper("ender3", f), _klipper("ender3", base)
-    if total is None or start is None:
-        pytest.skip("Klipper did not run (its venv needs cffi, greenlet, jinja2, pyserial from the package index)")
-    ours = estimate_gcode(f.read_text(), ours_lim).total_s
-    assert abs(ours - (total - start)) <= 0.01 * (total - start), (ours, total - start)
+@pytest.mark.parametrize("name", sorted(KLIPPER_TIMES["files"]))
+def test_within_one_percent_of_klippers_planner(name):
+    """Klipper's own planner (stock Ender 3 config, batch mode) on a random file of moves, retractions and Z
+    changes and on a nozzlepath slice for the ender3 profile; its times are recorded by
+    tests/data/make_klipper_times.py with the start block (homing, heating) timed alone and subtracted."""
+    rec = KLIPPER_TIMES["files"][name]
+    lim = MotionLimits(**{k: tuple(v) if isinstance(v, list) else v for k, v in rec["limits"].items()})
+    ref = rec["klipper_total_s"] - rec["klipper_start_s"]
+    ours = estimate_gcode((DATA / name).read_text(), lim).total_s
+    assert abs(ours - ref) <= 0.01 * ref, (ours, ref)
 
 
 def test_the_files_own_acceleration_commands_hold_from_their_line_on():

@@ -48,7 +48,7 @@ from ..tolerances import LENGTH_EPS_MM
 from .bead import bead_height_mm, max_bead_area_mm2
 from .extrusion import extruder_positions, filament_per_mm
 from .ordering import chain_nearest, low_travel
-from .planner import SHRINK_FLOOR, SHRINK_MARGIN, _circle_radius, _resolve, _runs, _Walker
+from .planner import _checked_end, _circle_radius, _resolve, _runs, _shorter, _Walker
 from .printed import printed_surface
 from .raster import perimeter_loops
 from .rounding import snap
@@ -171,9 +171,7 @@ def _march_polyline(fld, xs, ys, cum, lam_max, tol, step_min, out_x, out_y, out_
         while True:
             s1 = s + ds
             x1, y1 = _at(xs, ys, cum, s1)
-            x1, y1 = snap(x1), snap(y1)  # on the G-code's lattice: the line is checked as it will be written
-            z1 = nlfield.height(fld, x1, y1)
-            g, f = nlfield.line_dev(fld, x, y, z, x1, y1, z1, tol)
+            x1, y1, z1, g, f = _checked_end(fld, x, y, z, x1, y1, tol)  # checked as it will be written
             dev = max(g, f)
             if dev <= tol:
                 break
@@ -181,7 +179,7 @@ def _march_polyline(fld, xs, ys, cum, lam_max, tol, step_min, out_x, out_y, out_
                 broken = True  # a jump of the C-space
                 break
             splits += 1
-            ds = max(step_min, ds * max(SHRINK_FLOOR, SHRINK_MARGIN * math.sqrt(tol / dev)))
+            ds = _shorter(ds, step_min, tol, dev)
         out_brk[n - 1] = broken
         if broken:
             breaks += 1

@@ -68,6 +68,23 @@ class StepRule(NamedTuple):
 
 
 @numba.njit(cache=True)
+def _checked_end(fld, x, y, z, x1, y1, tol):
+    """The step from NL-point (x, y, z) to XY (x1, y1) as it will be written: the end snapped to the G-code's
+    lattice, its height, the line's gouge and float (mm). Returns (x1, y1, z1, gouge, float)."""
+    x1, y1 = snap(x1), snap(y1)
+    z1 = nlfield.height(fld, x1, y1)
+    g, f = nlfield.line_dev(fld, x, y, z, x1, y1, z1, tol)
+    return x1, y1, z1, g, f
+
+
+@numba.njit(cache=True)
+def _shorter(ds, step_min, tol, dev):
+    """The next step to try (mm) after one that deviates by ``dev`` > tol: the sagitta grows with the square of
+    the step, so by sqrt(tol / dev) with a margin, at most a factor SHRINK_FLOOR, never below ``step_min``."""
+    return max(step_min, ds * max(SHRINK_FLOOR, SHRINK_MARGIN * math.sqrt(tol / dev)))
+
+
+@numba.njit(cache=True)
 def _circle_radius(d, z0, z1, z2):
     """Radius of the circle through (0, z0), (d, z1), (2d, z2); inf when they are collinear."""
     az = z1 - z0
@@ -223,9 +240,7 @@ def _march(fld, u_start, length, v, dirn, lam_max, tol, width, step_min, far, ou
         while True:
             s1 = s + ds
             x1, y1 = nlfield.frame_xy(fld, u_start + dirn * s1, v)
-            x1, y1 = snap(x1), snap(y1)
-            z1 = nlfield.height(fld, x1, y1)
-            g, f = nlfield.line_dev(fld, x, y, z, x1, y1, z1, tol)
+            x1, y1, z1, g, f = _checked_end(fld, x, y, z, x1, y1, tol)
             dev = max(g, f)
             if dev <= tol:
                 break
@@ -233,7 +248,7 @@ def _march(fld, u_start, length, v, dirn, lam_max, tol, width, step_min, far, ou
                 broken = True  # still off by more than tol at the shortest step: a jump of the C-space
                 break
             splits += 1
-            ds = max(step_min, ds * max(SHRINK_FLOOR, SHRINK_MARGIN * math.sqrt(tol / dev)))
+            ds = _shorter(ds, step_min, tol, dev)
         out_brk[n - 1] = broken
         if broken:
             breaks += 1

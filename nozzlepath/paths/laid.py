@@ -35,6 +35,7 @@ from ..sim.simulate import Beads, rasterise
 from ..surface.zmap import ZMap
 from .bead import bead_height_mm, max_bead_area_mm2
 from .runs import Run
+from .sampling import segment_samples
 
 #: A tip more than this share of the tolerance under the C-space of the beads laid above S_j is raised onto it.
 RAISE_SHARE = 0.25
@@ -67,20 +68,6 @@ def _need(points: np.ndarray, pyr, kp, zmap: ZMap) -> np.ndarray:
     return np.where(np.isfinite(out), out, -np.inf)
 
 
-def _samples(p: np.ndarray, step_mm: float, seg: np.ndarray, t0: np.ndarray, t1: np.ndarray):
-    """Points at most ``step_mm`` apart over the spans [t0, t1] of the segments ``seg`` of polyline ``p``.
-
-    Returns the points (k, 3), their segment, their t on it and the span each belongs to.
-    """
-    a, b = p[seg], p[seg + 1]
-    n = np.maximum(1, np.ceil(np.hypot(*(b[:, :2] - a[:, :2]).T) * (t1 - t0) / step_mm)).astype(np.int64)
-    span = np.repeat(np.arange(len(n)), n + 1)
-    f = (np.arange(span.size) - np.repeat(np.cumsum(n + 1) - (n + 1), n + 1)) / n[span]
-    t = t0[span] + f * (t1 - t0)[span]
-    k = seg[span]
-    return p[k] + t[:, None] * (p[k + 1] - p[k]), k, t, span
-
-
 def _raise_run(run: Run, pyr, kp, zmap: ZMap, sample_mm: float, slack_mm: float, lipschitz: float,
                cap_mm: float) -> tuple[Run, int]:
     """``run`` with every segment that passes more than ``slack_mm`` under the obstacles' C-space raised onto it,
@@ -95,7 +82,8 @@ def _raise_run(run: Run, pyr, kp, zmap: ZMap, sample_mm: float, slack_mm: float,
     seg, t0, t1 = np.arange(n_seg), np.zeros(n_seg), np.ones(n_seg)
     step = 0.25 * zmap.spacing_mm
     while True:
-        q, k, t, span = _samples(p, step, seg, t0, t1)
+        q, span, t, _ = segment_samples(p[seg], p[seg + 1], step, t0, t1)
+        k = seg[span]
         need = _need(q[:, :2], pyr, kp, zmap)
         if step <= sample_mm:
             break

@@ -16,17 +16,7 @@ from scipy import ndimage
 
 from ..cspace.nlsurface import NLSurface, nl_surface
 from ..surface.zmap import ZMap
-
-
-def _samples(a: np.ndarray, b: np.ndarray, step_mm: float):
-    """Points along the lines a -> b ((m, 3) each, mm) at most ``step_mm`` apart: XYZ (k, 3) and the most
-    the line's Z changes within a step of each (k,)."""
-    n = np.maximum(1, np.ceil(np.hypot(*(b[:, :2] - a[:, :2]).T) / step_mm)).astype(np.int64)
-    line = np.repeat(np.arange(len(n)), n + 1)
-    t = np.arange(line.size) - np.repeat(np.cumsum(n + 1) - (n + 1), n + 1)
-    t = t / n[line]
-    p = a[line] + t[:, None] * (b[line] - a[line])
-    return p, np.abs(b[line, 2] - a[line, 2]) / n[line]
+from .sampling import segment_samples
 
 
 def printed_surface(nls: NLSurface, runs, width_mm: float, above_mm: float) -> NLSurface | None:
@@ -49,7 +39,9 @@ def printed_surface(nls: NLSurface, runs, width_mm: float, above_mm: float) -> N
     top = np.full(zm.shape, -np.inf)
     lines = [(np.asarray(r, dtype=np.float64)[:-1], np.asarray(r, dtype=np.float64)[1:]) for r in runs]
     if lines:
-        p, dz = _samples(np.concatenate([a for a, _ in lines]), np.concatenate([b for _, b in lines]), 0.5 * h)
+        a, b = np.concatenate([a for a, _ in lines]), np.concatenate([b for _, b in lines])
+        p, line, _, n = segment_samples(a, b, 0.5 * h)
+        dz = np.abs(b[line, 2] - a[line, 2]) / n[line]  # the most the line's Z changes within a step
         over = p[:, 2] > np.nan_to_num(nls.design_at(p[:, 0], p[:, 1]), nan=np.inf) + above_mm
         j = np.clip(np.rint((p[over, 0] - zm.origin_mm[0]) / h).astype(np.int64), 0, nx - 1)
         i = np.clip(np.rint((p[over, 1] - zm.origin_mm[1]) / h).astype(np.int64), 0, ny - 1)

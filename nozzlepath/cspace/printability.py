@@ -1,7 +1,8 @@
-"""Printability: where the nozzle tip cannot reach the design surface, why, and which nozzle would.
+"""Printability: where the head cannot leave the design surface, why, and which nozzle would.
 
-The gap field G = z_NL - S (mm) over the part; where G > tol the tip cannot touch the design
-surface without another part of the nozzle entering it.
+The gap field G = L - S (mm) over the part, L the lowest top the head can leave (:mod:`nozzlepath.cspace.reach`:
+the C-space z_NL itself for a point tip, eroded by the face for a flat tip face); where G > tol the head cannot
+leave the design without another part of it entering the design.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import numpy as np
 from ..limits import TOLERANCE_MM
 from ..tolerances import REL_EPS
 from .nozzle import Nozzle
+from .reach import face_position, reach_gap
 
 if TYPE_CHECKING:  # the kernels load where they run: `nozzlepath check --help` imports no numba
     from .nlsurface import NLSurface
@@ -148,8 +150,8 @@ class PrintabilityReport:
 
 
 def gap_field(nls: NLSurface) -> np.ndarray:
-    """G = z_NL - S (mm) on the grid; NaN where there is no material."""
-    return np.where(nls.zmap.mask, nls.z_nl - nls.zmap.z, np.nan)
+    """G = L - S (mm) on the grid (:func:`nozzlepath.cspace.reach.reach_gap`); NaN where there is no material."""
+    return reach_gap(nls)
 
 
 def max_slope_deg(zmap) -> float:
@@ -205,10 +207,11 @@ def _half_angle_test(zmap, nozzle: Nozzle, tol: float, nls: NLSurface | None = N
 
     A narrower cone's envelope is nowhere lower (in floats too: each sample's S - T only falls), so an angle
     narrower than a printable one prints, one wider than an unprintable one does not, and otherwise only the
-    nodes that the nearest wider angle tried leaves unreachable can be unreachable: only they are searched,
-    exactly (by the grid ITO's own ``pyramid.search_grid``, the other nodes marked as settled), on one copy of
-    the samples' max-pyramid for every angle (its slope rows, which only prune, left open). An angle wider than
-    all tried takes a whole NL-surface. ``nls``: the NL-surface of ``nozzle`` itself, when there is one.
+    nodes that the nearest wider angle tried leaves unreachable can be unreachable. For a point tip only they are
+    searched, exactly (by the grid ITO's own ``pyramid.search_grid``, the other nodes marked as settled), on one
+    copy of the samples' max-pyramid for every angle (its slope rows, which only prune, left open). A face's gap
+    at a node depends on its neighbours' C-space, and an angle wider than all tried takes a whole NL-surface.
+    ``nls``: the NL-surface of ``nozzle`` itself, when there is one.
     """
     from .nlsurface import nl_surface
     from .pyramid import kernel_params, search_grid
@@ -234,7 +237,7 @@ def _half_angle_test(zmap, nozzle: Nozzle, tol: float, nls: NLSurface | None = N
             return False
         wider = [b for b in tried if b > angle]
         noz = nozzle.replace(half_angle_deg=angle)
-        if wider:
+        if wider and nozzle.tip_diameter_mm == 0:  # a face's gap at a node depends on its neighbours' C-space
             idx = tried[min(wider)]
             skip = np.ones(zmap.shape, dtype=np.bool_)
             skip.flat[idx] = False
@@ -272,8 +275,8 @@ def max_printable_half_angle(zmap, nozzle: Nozzle, tol_mm: float, max_slope: flo
         probe = nozzle.replace(half_angle_deg=lo, body_diameter_mm=None, block_size_mm=None, block_height_mm=None,
                                parts=())
         if nozzle.tip_diameter_mm > 0 and not is_printable(zmap, probe, tol_mm):
-            reason = (f"the flat tip face ({nozzle.tip_diameter_mm:g} mm) rests on the uphill side of slopes, "
-                      f"leaving gaps over tol {tol_mm:g} mm on any surface this steep")
+            reason = (f"the flat tip face ({nozzle.tip_diameter_mm:g} mm) is wider than the surface's hollows: it "
+                      f"leaves them filled over tol {tol_mm:g} mm whatever the cone")
         elif max_slope > 89.0:
             reason = "a near-vertical wall cannot be reached by any 3-axis nozzle"
         elif is_printable(zmap, probe, tol_mm):
@@ -420,7 +423,8 @@ def check_printability(nls: NLSurface, tol_mm: float = DEFAULT_TOL_MM, *, sugges
         angle, reason = max_printable_half_angle(zm, nls.nozzle, tol, slope, nls)
     shares, fixes = None, ()
     if not printable:
-        labels = part_field(nls)[bad]
+        bi, bj = np.nonzero(bad)
+        labels = part_field(nls)[face_position(nls, bi, bj)]
         shares = dict.fromkeys(part_names(nls.nozzle), 0.0)
         for k, name in enumerate(part_names(nls.nozzle)):
             shares[name] += float(np.count_nonzero(labels == k)) * zm.spacing_mm**2
@@ -439,6 +443,6 @@ def check_printability(nls: NLSurface, tol_mm: float = DEFAULT_TOL_MM, *, sugges
         max_printable_half_angle_deg=angle,
         no_cone_reason=reason,
         unreachable_by_part_mm2=shares,
-        max_gap_part=None if printable else limiting_part(nls, i, j),
+        max_gap_part=None if printable else limiting_part(nls, *(int(v[0]) for v in face_position(nls, [i], [j]))),
         fixes=fixes,
     )

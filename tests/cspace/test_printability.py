@@ -46,12 +46,17 @@ def test_tilted_plane_critical_slope():
         assert rep.max_printable_half_angle_deg == pytest.approx(90 - slope_deg, abs=1.0)
 
 
-def test_flat_tip_on_slope_is_reported_with_reason():
+def test_flat_tip_on_slope_prints_and_in_a_narrow_hollow_is_reported_with_reason():
     x = np.mgrid[0:41, 0:41][1] * 0.1
-    rep = check_printability(nl_surface(ZMap(0.2 * x), Nozzle(tip_diameter_mm=0.8)))
+    # On a plane the face leaves the plane (cspace.reach): printable, though the tip stands 0.2 x 0.4 above it.
+    nls = nl_surface(ZMap(0.2 * x), Nozzle(tip_diameter_mm=0.8))
+    assert np.allclose(nls.z_nl[:, 5:-5], 0.2 * x[:, 5:-5] + 0.08)
+    assert check_printability(nls).printable
+    # A slot narrower than the face: no cone makes the face reach its bottom.
+    rep = check_printability(nl_surface(ZMap(np.where(np.abs(x - 2) < 0.15, 0.0, 0.3)), Nozzle(tip_diameter_mm=0.8)))
     assert not rep.printable
     assert rep.max_printable_half_angle_deg is None and "tip face" in rep.no_cone_reason
-    assert rep.max_gap_mm == pytest.approx(0.2 * 0.4, abs=1e-9)
+    assert rep.max_gap_mm == pytest.approx(0.3, abs=1e-9)
 
 
 def test_groove_bottom_unreachable():

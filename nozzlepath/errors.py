@@ -39,3 +39,12 @@ class UnprintableError(NozzlePathError):
     def __init__(self, message, report=None):
         super().__init__(message)
         self.report = report
+
+
+class CollisionError(NozzlePathError):
+    """A written file whose self-check finds a move pressing into material laid before it (CLI exit 4, nothing
+    written); carries the self-check report."""
+
+    def __init__(self, message, report=None):
+        super().__init__(message)
+        self.report = report

@@ -15,12 +15,12 @@ import time
 from dataclasses import dataclass
 
 from ..cli import slice as slice_cli
-from ..errors import NozzlePathError, UnprintableError
+from ..errors import CollisionError, NozzlePathError, UnprintableError
 from ..fileio import json_bytes
 from .spec import Job, slice_parser
 
 #: A job's outcome: sliced, refused because the nozzle cannot reach the top, or failed with an error.
-STATUSES = ("ok", "unprintable", "error")
+STATUSES = ("ok", "unprintable", "collision", "error")
 
 
 @dataclass(frozen=True)
@@ -83,9 +83,12 @@ def run_job(job: Job, *data: bytes) -> JobResult:
                 args = slice_parser().parse_args(job.argv(paths) + ["--quiet"])
                 printer = slice_cli.printer_from_args(args)
                 params, machine = slice_cli.params_from_args(args, printer)
-                sliced = slice_cli.slice_from_args(args, printer, params, machine, check=True)
+                sliced = slice_cli.slice_from_args(args, printer, params, machine)
         except UnprintableError as exc:
             return failed(job, named(str(exc)), status="unprintable", warnings=named(_lines(err)),
+                          wall_s=time.perf_counter() - t0)
+        except CollisionError as exc:
+            return failed(job, named(str(exc)), status="collision", warnings=named(_lines(err)),
                           wall_s=time.perf_counter() - t0)
         except NozzlePathError as exc:
             return failed(job, named(str(exc)), warnings=named(_lines(err)), wall_s=time.perf_counter() - t0)

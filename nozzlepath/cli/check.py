@@ -5,6 +5,7 @@ from __future__ import annotations
 from ..cspace.printability import DEFAULT_TOL_MM, check_printability, validate_tol
 from ..errors import ParameterError
 from ..fileio import check_outputs, json_bytes, png_bytes, write_outputs
+from ..gcode.printer import DEFAULT_PRINTER, builtin_names
 from .common import (
     EXIT_OK,
     EXIT_UNPRINTABLE,
@@ -17,16 +18,21 @@ from .common import (
     surface_inputs,
 )
 from .paths import require_suffix
+from .printer_args import printer_inputs
 
 
 def add_parser(sub):
     p = sub.add_parser(
         "check",
         help="printability check: unreachable area, largest gap, limiting nozzle part, nozzle that would do",
-        description="Exit 0 if the nozzle reaches the whole surface within --tol, 3 if not.",
+        description="Exit 0 if the head leaves the whole surface within --tol (its tip face, cone and every part "
+                    "above them: the head of --printer unless --toolhead or --nozzle says otherwise), 3 if not.",
     )
     add_surface_args(p)
     add_nozzle_args(p)
+    p.add_argument("--printer", metavar="NAME|FILE.toml|none",
+                   help=f"printer whose toolhead is checked: a built-in one ({', '.join(builtin_names())}; default "
+                        f"{DEFAULT_PRINTER}), a TOML profile, or 'none' for the nozzle flags alone (the point tip)")
     p.add_argument("--tol", type=float, default=DEFAULT_TOL_MM, metavar="MM",
                    help=f"largest allowed gap between tip and surface (default {DEFAULT_TOL_MM})")
     p.add_argument("--json", metavar="REPORT", help="write the report as JSON")
@@ -41,7 +47,7 @@ def run(args) -> int:
         raise naming_flag(exc, {"tol_mm": "--tol"}) from None
     require_suffix(args.json, ".json", "--json")
     require_suffix(args.plot, ".png", "--plot")
-    inputs = surface_inputs(args)
+    inputs = dict(surface_inputs(args), **printer_inputs(args))
     check_outputs(inputs, {"--json": args.json, "--plot": args.plot})
     zmap = surface_from_args(args)
     nozzle = nozzle_from_args(args)
@@ -50,14 +56,15 @@ def run(args) -> int:
 
     nls = nl_surface(zmap, nozzle)
     report = check_printability(nls, tol)
+    from ..cspace.toolhead import head_dict, head_text
+
+    print(f"head: {head_text(nozzle)}")
     print(report.summary())
     figure = None
     if args.plot:
         from ..plot.check import gap_figure
 
         figure = png_bytes(gap_figure(nls, report))
-    from ..cspace.toolhead import head_dict
-
     data = dict(report.to_dict(), toolhead=head_dict(nozzle))
     write_outputs(inputs, {"--json": (args.json, json_bytes(data)) if args.json else None,
                            "--plot": (args.plot, figure) if args.plot else None})

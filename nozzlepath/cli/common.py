@@ -11,13 +11,13 @@ import warnings
 
 from ..checks import parse_pair
 from ..cspace.nozzle import Nozzle, load_nozzle, nozzle_from_mapping
-from ..errors import NozzleError, NozzlePathError, ParameterError, SurfaceWarning, UnprintableError
+from ..errors import CollisionError, NozzleError, NozzlePathError, ParameterError, SurfaceWarning, UnprintableError
 from ..fileio import INTERRUPTED
 from ..limits import POSITION_MM
 from ..memory import NL_SURFACE_BYTES_PER_NODE, require_memory
 from ..surface.load import load_surface
 
-EXIT_OK, EXIT_BAD_INPUT, EXIT_UNPRINTABLE = 0, 2, 3
+EXIT_OK, EXIT_BAD_INPUT, EXIT_UNPRINTABLE, EXIT_COLLISION = 0, 2, 3, 4
 #: Exit status of a call stopped by Ctrl-C (SIGINT): 128 + 2, as a shell reports a process killed by it.
 EXIT_INTERRUPTED = 130
 
@@ -54,10 +54,12 @@ def add_surface_args(p: argparse.ArgumentParser, flag: str | None = None) -> Non
 def add_nozzle_args(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("nozzle (mm, degrees)")
     g.add_argument("--nozzle", metavar="FILE", help="TOML or JSON file with the nozzle fields; flags override it")
-    g.add_argument("--toolhead", metavar="NAME|FILE.toml|printer",
+    g.add_argument("--toolhead", metavar="NAME|FILE.toml|printer|none",
                    help="a whole toolhead instead of --nozzle: a TOML file with a [toolhead] table, a built-in "
-                        "printer's head (ender3, mk3s, ...), or 'printer' for the head of --printer; the nozzle flags "
-                        "override it (default: the nozzle flags alone; README: toolheads)")
+                        "printer's head (ender3, mk3s, ...), 'printer' for the head of --printer, or 'none' for the "
+                        "nozzle flags alone (the paper's point tip); the nozzle flags override it (default: the head "
+                        "of --printer where the verb takes one, so --printer none gives the point tip; docs: "
+                        "toolheads)")
     g.add_argument("--tip-diameter", type=float, metavar="MM", help="flat tip face diameter (default 0 = point tip)")
     g.add_argument("--half-angle", type=float, metavar="DEG", help="cone half-angle from the nozzle axis (default 40)")
     g.add_argument("--cone-height", type=float, metavar="MM", help="cone height above the tip (default 2.0)")
@@ -103,12 +105,23 @@ def add_report_args(p: argparse.ArgumentParser, *, json_help: str, plot_help: st
 
 
 def toolhead_from_args(args) -> Nozzle | None:
-    """The head ``--toolhead`` names (None where it is not given); NozzleError naming the flag."""
-    spec = getattr(args, "toolhead", None)
-    if spec is None:
-        return None
+    """The head ``--toolhead`` names; where it is not given, the head of ``--printer`` (for a verb that takes it,
+    unless ``--nozzle`` is given); None for the nozzle flags alone (``--printer none``, ``--toolhead none``).
+    NozzleError naming the flag."""
     from ..cspace.toolhead import load_toolhead
     from ..gcode.printer import builtin_names, builtin_printer, resolve_printer
+
+    spec = getattr(args, "toolhead", None)
+    if spec is None:
+        if not hasattr(args, "printer") or args.nozzle:
+            return None
+        try:
+            printer = resolve_printer(args.printer)
+        except (NozzleError, ParameterError) as exc:
+            raise NozzleError(f"--printer: {exc}") from None
+        return None if printer is None else printer.toolhead
+    if spec == "none":
+        return None
 
     if args.nozzle:
         raise NozzleError("--toolhead: give --nozzle FILE or --toolhead, not both")
@@ -243,6 +256,9 @@ def run_guarded(func, args) -> int:
     except UnprintableError as exc:
         print(f"nozzlepath: unprintable: {exc}", file=sys.stderr)
         code = EXIT_UNPRINTABLE
+    except CollisionError as exc:
+        print(f"nozzlepath: collision: {exc}", file=sys.stderr)
+        code = EXIT_COLLISION
     except NozzlePathError as exc:  # InputError and every other deliberate refusal
         print(f"nozzlepath: error: {exc}", file=sys.stderr)
         code = EXIT_BAD_INPUT

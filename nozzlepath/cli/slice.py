@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass
 
-from ..errors import ParameterError, SurfaceError
+from ..errors import CollisionError, ParameterError, SurfaceError
 from ..fileio import check_outputs, json_bytes, png_bytes, write_outputs
 from ..paths.part.slice_params import INFILL_PATTERNS, TOP_PATTERNS, LayerPlan, SliceParams, Staircase
 from ..paths.toolpath import MachineParams
@@ -45,8 +45,10 @@ def add_parser(sub):
         help="slice the whole part: planar layers under conformal non-planar skin shells, one G-code file",
         description="Slice the solid between the bed (z = 0) and the surface: planar layers with perimeters and "
                     "infill under --skin-layers conformal shells planned on the nozzle's C-space, every move "
-                    "checked against everything printed before it. Exit 0 done, 2 bad input, 3 unprintable top "
-                    "(unless --allow-unprintable). No file is written on failure.",
+                    "checked against everything printed before it with the full toolhead. Where the head cannot "
+                    "leave the design, the top is printed in planar layers instead (a hybrid part). Exit 0 done, 2 "
+                    "bad input, 3 a top not conformal everywhere with --require-conformal, 4 a collision left in "
+                    "the file (an error: nothing is written). No file is written on failure.",
     )
     add_surface_args(p)
     add_nozzle_args(p)
@@ -90,8 +92,13 @@ def add_parser(sub):
                         f"(default {_P.tol_mm})")
     s.add_argument("--reach-tol", type=float, metavar="MM",
                    help="largest tip-to-design gap the printability check accepts (default: --tol)")
-    s.add_argument("--allow-unprintable", action="store_true",
-                   help="print the shells on the NL-surface even where the nozzle cannot reach the top")
+    t = s.add_mutually_exclusive_group()
+    t.add_argument("--require-conformal", action="store_true",
+                   help="refuse (exit 3) a top the head cannot print conformally everywhere, instead of printing "
+                        "planar top layers where it cannot")
+    t.add_argument("--allow-unprintable", action="store_true",
+                   help="shells over the whole top on the head's C-space, even where the head cannot leave the "
+                        "design (default: planar top layers there)")
     m = p.add_argument_group("machine")
     m.add_argument("--z-hop", type=float, metavar="MM",
                    help=f"travel height above everything printed along a travel (default: the printer's z-hop; "
@@ -144,7 +151,8 @@ def params_from_args(args, printer) -> tuple[SliceParams, MachineParams]:
         params = SliceParams(stair=stair, layers=layers, lambda_max_mm=args.lambda_max, tol_mm=args.tol,
                              reach_tol_mm=args.reach_tol, skin_angle_deg=args.skin_angle, top_pattern=args.top_pattern,
                              top_tol_mm=args.top_tol,
-                             allow_unprintable=args.allow_unprintable, z_hop_mm=hop)
+                             allow_unprintable=args.allow_unprintable,
+                             require_conformal=args.require_conformal, z_hop_mm=hop)
         machine = MachineParams(feed_mm_min=args.feed, travel_feed_mm_min=args.travel_feed,
                                 retract_mm=args.retract if args.retract is not None else _M.retract_mm,
                                 retract_min_travel_mm=args.retract_min_travel,
@@ -185,12 +193,14 @@ class Sliced:
     zmap: object
     text: str
     report: dict
+    nozzle: object
 
 
-def slice_from_args(args, printer, params: SliceParams, machine: MachineParams, *, check: bool) -> Sliced:
+def slice_from_args(args, printer, params: SliceParams, machine: MachineParams) -> Sliced:
     """The work of ``nozzlepath slice`` for parsed ``args`` whose flags :func:`params_from_args` has checked: the
-    surface loaded, sliced, written as G-code for ``printer`` and reported; self-checked (``report["self_check"]``)
-    where ``check`` or the top is unprintable. Writes nothing; refusals are ParameterErrors naming the flag."""
+    surface loaded, sliced, written as G-code for ``printer``, reported and self-checked with the full head
+    (``report["self_check"]``). Writes nothing; refusals are ParameterErrors naming the flag, a file the self-check
+    finds a collision in a CollisionError."""
     from ..cspace.toolhead import head_dict
     from ..gcode.write import render_gcode
     from ..paths.part.slice import report as slice_report
@@ -216,10 +226,18 @@ def slice_from_args(args, printer, params: SliceParams, machine: MachineParams, 
     report.update(travel_report(part.travels), printer=printer.name if printer else "none", toolhead=head_dict(nozzle))
     if rendered.est_print_time_s is not None:
         report["est_print_time_s"] = rendered.est_print_time_s
-    if check or not report["printable"]:  # an unprintable top is always checked: the user must know
-        report["self_check"] = self_check(rendered.text, zmap, nozzle, params, machine, quiet=args.quiet)
+    if part.regions is not None:
+        report["top_regions"] = part.regions.to_dict()
+    report["self_check"] = check = self_check(rendered.text, zmap, nozzle, params, machine, quiet=args.quiet)
+    if check["collisions"]:
+        w = check["worst"]
+        raise CollisionError(
+            f"the self-check of the sliced file found {check['collisions']} moves pressing into material printed "
+            f"before them with the head {nozzle.name or 'of the nozzle flags'!r} (worst {w['penetration_mm']:.3f} "
+            f"mm, a {w['kind']} move, G-code line {w['line']}); no file was written. This is a planner bug: please "
+            "report it with the command and the surface", check)
     require_finite_report(report, "--feed, --travel-feed, --retract, --z-hop")
-    return Sliced(part=part, zmap=zmap, text=rendered.text, report=report)
+    return Sliced(part=part, zmap=zmap, text=rendered.text, report=report, nozzle=nozzle)
 
 
 def run(args) -> int:
@@ -231,7 +249,7 @@ def run(args) -> int:
     inputs = dict(surface_inputs(args), **printer_inputs(args))
     outputs = {"-o/--output": args.output, "--json": args.json, "--plot": args.plot}
     check_outputs(inputs, outputs)
-    sliced = slice_from_args(args, printer, params, machine, check=bool(args.json))
+    sliced = slice_from_args(args, printer, params, machine)
     report = sliced.report
     figure = None
     if args.plot:
@@ -242,18 +260,24 @@ def run(args) -> int:
                            "--json": (args.json, json_bytes(report)) if args.json else None,
                            "--plot": (args.plot, figure) if args.plot else None})
     r = report
+    from ..cspace.toolhead import head_text
+
+    print(f"head: {head_text(sliced.nozzle)}")
     print(f"sliced {r['layers']} planar layers and {r['shells']} shells: {r['runs']} runs, "
           f"{r['moves']['total']} moves; extrude {r['extruded_length_mm']:.0f} mm, filament {r['filament_mm']:.0f} mm; "
           f"about {r['est_print_time_s'] / 60:.0f} min -> {args.output}")
-    if not r["printable"]:
+    regions = r.get("top_regions")
+    if regions and regions["planar_area_mm2"] > 0 and not params.allow_unprintable:
         from ..cspace.printability import percent_text
 
-        print(f"warning: the nozzle cannot reach {percent_text(r['unreachable_fraction'])} % of the top "
-              "(printed on the NL-surface anyway, off the design there)", file=sys.stderr)
-    check = r.get("self_check")
-    if check and check["collisions"]:
-        w = check["worst"]
-        print(f"warning: the self-check found {check['collisions']} moves pressing into material printed before "
-              f"them (worst {w['penetration_mm']:.3f} mm, {w['kind']}, G-code line {w['line']}): do not print this "
-              "file unattended", file=sys.stderr)
+        why = ", ".join(f"{name} {area:.0f} mm^2" for name, area in
+                        sorted(regions["planar_by_part_mm2"].items(), key=lambda kv: -kv[1]))
+        print(f"top: {percent_text(regions['conformal_share'])} % conformal shells, the rest planar layers where "
+              f"the head cannot leave the design ({why}; --plot shows where)")
+    elif not r["printable"]:
+        from ..cspace.printability import percent_text
+
+        print(f"warning: the head cannot leave {percent_text(r['unreachable_fraction'])} % of the top on the "
+              "design (printed on its C-space anyway with --allow-unprintable, off the design there)",
+              file=sys.stderr)
     return EXIT_OK

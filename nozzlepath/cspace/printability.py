@@ -401,6 +401,25 @@ def part_fixes(nls: NLSurface, tol: float, shares: dict, max_slope: float) -> tu
     return tuple(fixes)
 
 
+def unreachable_share(nls: NLSurface, tol_mm: float) -> float:
+    """Share (0..1) of the part's area where the head leaves the top more than ``tol_mm`` above the design:
+    :func:`check_printability`'s ``unreachable_fraction``, without its search for the parts to blame and fixes."""
+    tol = validate_tol(tol_mm)
+    bad = np.nan_to_num(gap_field(nls), nan=-np.inf) > tol
+    return float(bad.sum()) * nls.zmap.spacing_mm**2 / nls.zmap.part_area_mm2
+
+
+def require_printable(nls: NLSurface, tol_mm: float, allow_unprintable: bool) -> float:
+    """:func:`unreachable_share`; an UnprintableError with the whole report where it is not 0 and not allowed."""
+    from ..errors import UnprintableError
+
+    share = unreachable_share(nls, tol_mm)
+    if share > 0 and not allow_unprintable:
+        report = check_printability(nls, tol_mm, suggest_nozzle=False)
+        raise UnprintableError(report.summary(), report)
+    return share
+
+
 def check_printability(nls: NLSurface, tol_mm: float = DEFAULT_TOL_MM, *, suggest_nozzle: bool = True):
     """Printability of ``nls.zmap`` with ``nls.nozzle`` within ``tol_mm``.
 

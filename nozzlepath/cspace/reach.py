@@ -28,7 +28,6 @@ import math
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy import ndimage
 
 if TYPE_CHECKING:
     from .nlsurface import NLSurface
@@ -66,6 +65,8 @@ def left_surface(nls: NLSurface) -> np.ndarray:
     ring[k:-k, k:-k] = False
     ri, rj = np.nonzero(ring)
     n[ri, rj] = nls.exact_at(zm.origin_mm[0] + (rj - k) * zm.spacing_mm, zm.origin_mm[1] + (ri - k) * zm.spacing_mm)
+    from scipy import ndimage  # here: `nozzlepath check --help` loads no scipy
+
     low = ndimage.grey_erosion(np.where(np.isnan(n), np.inf, n), footprint=foot, mode="constant", cval=np.inf)
     low = low[k:-k, k:-k]
     return np.where(np.isinf(low), np.nan, low)

@@ -130,3 +130,23 @@ def head_dict(nozzle: Nozzle) -> dict:
                           name="heater block").to_dict())
     parts += [p.to_dict() for p in nozzle.parts]
     return {"name": nozzle.name or "nozzle", "parts": parts}
+
+
+def head_text(nozzle: Nozzle) -> str:
+    """One line naming the head and its parts for people (mm, degrees), e.g. ``"E3D V6: tip face 0.8 mm, cone 40
+    deg x 2 mm, heater block 16 x 20 mm at 4.5 mm"``; a point tip is said so.
+
+    >>> head_text(Nozzle())
+    'nozzle: point tip, cone 40 deg x 2 mm'
+    """
+    items = []
+    for p in head_dict(nozzle)["parts"]:
+        if p["kind"] == "tip":
+            items.append(f"tip face {p['size']:g} mm" if p["size"] > 0 else "point tip")
+        elif p["kind"] == "cone":
+            items.append(f"cone {p['half_angle']:g} deg x {p['height']:g} mm")
+        else:
+            size = p["size"]
+            size = " x ".join(f"{v:g}" for v in size) if isinstance(size, list | tuple) else f"{size:g}"
+            items.append(f"{p['name']} {size} mm at {p['height']:g} mm")
+    return f"{nozzle.name or 'nozzle'}: {', '.join(items)}"

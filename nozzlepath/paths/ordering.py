@@ -20,7 +20,7 @@ from ..cspace.nlsurface import NLSurface
 from .travel import route_between
 
 
-def chain_nearest(starts_xy, ends_xy, from_xy) -> tuple[np.ndarray, np.ndarray]:
+def chain_nearest(starts_xy, ends_xy, from_xy, reversible=None) -> tuple[np.ndarray, np.ndarray]:
     """Greedy nearest-end order of runs: ``(order, reversed)`` (both (n,)), starting next to ``from_xy``.
 
     Parameters
@@ -29,6 +29,8 @@ def chain_nearest(starts_xy, ends_xy, from_xy) -> tuple[np.ndarray, np.ndarray]:
         First and last XY point of each run.
     from_xy : (2,) float, mm
         Where the nozzle is before the first run.
+    reversible : (n,) bool, optional
+        Runs that may be printed end to start (default: all); the others are entered at their start.
 
     Ties go to the lower index, the start before the end, so the order is deterministic.
 
@@ -42,10 +44,11 @@ def chain_nearest(starts_xy, ends_xy, from_xy) -> tuple[np.ndarray, np.ndarray]:
     left = np.ones(n, dtype=bool)
     order = np.empty(n, dtype=np.int64)
     rev = np.zeros(n, dtype=bool)
+    may_flip = np.ones(n, dtype=bool) if reversible is None else np.asarray(reversible, dtype=bool)
     here = np.asarray(from_xy, dtype=np.float64)
     for k in range(n):
         ds = np.where(left, np.hypot(s[:, 0] - here[0], s[:, 1] - here[1]), np.inf)
-        de = np.where(left, np.hypot(e[:, 0] - here[0], e[:, 1] - here[1]), np.inf)
+        de = np.where(left & may_flip, np.hypot(e[:, 0] - here[0], e[:, 1] - here[1]), np.inf)
         i, j = int(np.argmin(ds)), int(np.argmin(de))
         flip = de[j] < ds[i]
         pick = j if flip else i

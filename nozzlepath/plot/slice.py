@@ -32,16 +32,19 @@ def _section(runs, y_mm: float):
 
 
 def plot_slice(part, zmap: ZMap, *, y_mm: float | None = None):
-    """A matplotlib Figure (no pyplot state): the section at ``y_mm`` (default the middle row) and the top shell.
+    """A matplotlib Figure (no pyplot state): the section at ``y_mm`` (default the middle row), the top shell and
+    the top's regions.
 
     Left: every bead crossing the section as a vertical bar from its bottom to its top, coloured by
-    feature, over the design surface; right: the top shell's runs in plan view.
+    feature, over the design surface; middle: the top shell's runs in plan view; right: where the top is
+    conformal and where planar, each planar node coloured by the head part that kept the head from it
+    (:mod:`nozzlepath.paths.part.regions`).
     """
     from matplotlib.figure import Figure
 
     y = float(zmap.y_mm[zmap.shape[0] // 2]) if y_mm is None else float(y_mm)
-    fig = Figure(figsize=(15, 5.5), layout="constrained")
-    ax = fig.add_subplot(1, 2, 1)
+    fig = Figure(figsize=(20, 5.5), layout="constrained")
+    ax = fig.add_subplot(1, 3, 1)
     for feature, (x, z, h) in sorted(_section(part.runs, y).items()):
         ax.vlines(x, z - h, z, colors=_COLOURS[feature], linewidth=0.6, label=feature)
     i = int(np.argmin(np.abs(zmap.y_mm - y)))
@@ -50,11 +53,35 @@ def plot_slice(part, zmap: ZMap, *, y_mm: float | None = None):
            title=f"section at y = {y:.2f} mm: {part.n_layers} planar layers, {part.n_shells} shells")
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)
 
-    ax2 = fig.add_subplot(1, 2, 2)
+    ax2 = fig.add_subplot(1, 3, 2)
     top = [r for r in part.runs if r.shell == part.n_shells]
     for r in top:
         ax2.plot(r.points[:, 0], r.points[:, 1], "-", color=_COLOURS[r.feature], linewidth=0.4)
     ax2.axhline(y, color="k", linewidth=0.6, linestyle="--")
     ax2.set(xlabel="x (mm)", ylabel="y (mm)", aspect="equal",
             title=f"top shell: {len(top)} runs (dashed: the section)")
+    _regions(fig.add_subplot(1, 3, 3), part, zmap)
     return fig
+
+
+def _regions(ax, part, zmap: ZMap) -> None:
+    """The top's regions in plan view: conformal in one colour, planar by the part that forced it."""
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    reg = part.regions
+    code = np.where(zmap.mask, 0.0, np.nan)
+    labels = [("conformal shells", "tab:green")]
+    if reg is not None and reg.hybrid and not part.params.allow_unprintable:
+        cycle = ["tab:red", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "gold"]
+        for k in np.unique(reg.planar_part[reg.planar_part >= 0]).tolist():
+            labels.append((f"planar: {reg.names[k]}", cycle[(len(labels) - 1) % len(cycle)]))
+            code[reg.planar_part == k] = len(labels) - 1
+    share = reg.to_dict()["conformal_share"] if reg is not None and not part.params.allow_unprintable else 1.0
+    h = zmap.spacing_mm
+    extent = (zmap.x_mm[0] - h / 2, zmap.x_mm[-1] + h / 2, zmap.y_mm[0] - h / 2, zmap.y_mm[-1] + h / 2)
+    ax.imshow(code, origin="lower", extent=extent, cmap=ListedColormap([c for _, c in labels]), vmin=-0.5,
+              vmax=len(labels) - 0.5, interpolation="nearest")
+    ax.legend(handles=[Patch(color=c, label=t) for t, c in labels], loc="upper left", bbox_to_anchor=(1.0, 1.0),
+              fontsize=7)
+    ax.set(xlabel="x (mm)", ylabel="y (mm)", aspect="equal", title=f"top: {100 * share:.1f} % conformal")

@@ -23,16 +23,18 @@ from tqdm import tqdm
 
 from ...cspace.nlsurface import nl_surface
 from ...cspace.nozzle import Nozzle
-from ...cspace.printability import check_printability
+from ...cspace.printability import require_printable
+from ...cspace.reach import left_surface
 from ...deposit.bead import extrusion_spacing_mm
-from ...errors import ParameterError, SurfaceError, UnprintableError
+from ...errors import ParameterError, SurfaceError
 from ...surface.zmap import ZMap
 from ..toolpath import ExtrusionParams, Pass, PlanParams
-from ..top.fall_line import plan_top
+from ..top.fall_line import FallLineParams, plan_top
 from ..top.planner import plan
 from ..travel import approach, lift_off, travel_between
 from .body import Staircase, infill_area, layer_runs, perimeter_rings, planar_travel, polygons, region
 from .laid import ride_laid
+from .regions import TopRegions, top_regions
 from .runs import FEATURES, Run, polyline_mm
 from .shells import BeadRule, link_runs, pick_schedule, shell_runs, shell_zmap
 from .slice_params import TOP_PATTERNS as TOP_PATTERNS  # the parameter records live without kernels
@@ -63,6 +65,7 @@ class SlicedPart:
     raised_segments: int
     params: SliceParams
     passes: tuple = field(repr=False)
+    regions: TopRegions | None = field(default=None, repr=False)
 
     @property
     def n_layers(self) -> int:
@@ -87,7 +90,7 @@ def _check_size(zmap: ZMap, stair: Staircase) -> np.ndarray:
     if np.nanmin(zmap.z) < 0:
         raise SurfaceError(f"the part lies between the bed (z = 0) and the surface, but the surface goes down to "
                            f"{float(np.nanmin(zmap.z)):g} mm: shift it up (all heights >= 0)")
-    tops = stair.tops_mm(float(np.nanmax(zmap.z)))
+    tops = stair.tops_mm(float(np.nanmax(zmap.z)) + 0.5 * stair.layer_mm)  # a planar top rounds to the nearest
     if tops.size > 100_000:
         raise ParameterError(f"layer_height_mm = {stair.layer_mm:g} needs {tops.size} layers for a part "
                              f"{float(np.nanmax(zmap.z)):g} mm tall; at most 100000 (heights are in mm)")
@@ -124,7 +127,9 @@ def slice_part(zmap: ZMap, nozzle: Nozzle | None = None, params: SliceParams | N
     Raises
     ------
     UnprintableError
-        The nozzle cannot reach the top surface (``check``'s verdict) and ``allow_unprintable`` is False.
+        The head cannot leave the whole top on the design (``check``'s verdict) and ``require_conformal`` is set.
+        Otherwise the top is printed in planar layers where it cannot (:mod:`nozzlepath.paths.part.regions`), or
+        in shells on the head's C-space anyway with ``allow_unprintable``.
     SurfaceError, ParameterError
         A surface below the bed, too many layers, or a part too small to print.
     """
@@ -132,23 +137,34 @@ def slice_part(zmap: ZMap, nozzle: Nozzle | None = None, params: SliceParams | N
     params = params or SliceParams()
     stair, lp = params.stair, params.layers
     tops = _check_size(zmap, stair)
-    n = stair.skin_layers
-    bar = tqdm(total=len(tops) + n, unit="layer", desc="slice", file=sys.stderr,
+    bar = tqdm(total=len(tops) + stair.skin_layers, unit="layer", desc="slice", file=sys.stderr,
                disable=not (progress and sys.stderr.isatty()))
 
-    # The top's printability first: an unprintable top is refused before any other work.
-    check = check_printability(nl_surface(zmap, nozzle), params.reach_tol_mm or params.tol_mm, suggest_nozzle=False)
-    if not check.printable and not params.allow_unprintable:
-        raise UnprintableError(check.summary(), check)
+    # The top first: where the head leaves the design (conformal shells) and where it cannot (planar top layers);
+    # with require_conformal an unprintable top is refused before any other work.
+    final = nl_surface(zmap, nozzle)
+    reach_tol = params.reach_tol_mm or params.tol_mm
+    unreachable_share = require_printable(final, reach_tol, not params.require_conformal)
+    regions = top_regions(final, reach_tol, lp.width_mm)
+    if params.allow_unprintable or not regions.hybrid:
+        planar, conformal = None, zmap.mask
+    else:
+        planar, conformal = regions.planar, regions.conformal
+    n = stair.skin_layers if conformal.any() else 0
+    face = nozzle.tip_diameter_mm > 0
+    floor = stair.floor_mm(zmap.z, tops, planar) if planar is not None else None
     nls, shell_plans, spacing = {}, {}, {}
     cap = float(extrusion_spacing_mm(lp.width_mm, stair.skin_mm))
     for j in range(1, n + 1):
-        # Shell j lies on S_j, raised where the nozzle could not reach the shell below (whose beads then stand
-        # on its NL-surface, above S_{j-1}) to a shell height above them: its C-space covers all printed before.
+        # Shell j lies on S_j, raised where the head could not leave the shell below (whose beads then stand
+        # on what the head left, above S_{j-1}) to a shell height above them: its C-space covers all printed
+        # before. Where the top is planar, the planar layers' top is the obstacle.
         surface = shell_zmap(zmap, stair, j)
         if j > 1:
-            raised = np.where(zmap.mask, np.fmax(surface.z, nls[j - 1].z_nl + stair.skin_mm), np.nan)
+            raised = np.where(zmap.mask, np.fmax(surface.z, left_surface(nls[j - 1]) + stair.skin_mm), np.nan)
             surface = ZMap(raised, zmap.spacing_mm, zmap.origin_mm)
+        if planar is not None:
+            surface = ZMap(np.where(planar, floor, surface.z), zmap.spacing_mm, zmap.origin_mm)
         nls[j] = nl_surface(surface, nozzle)
         angle = params.shell_angle_deg(j)
         pp = PlanParams(width_mm=lp.width_mm, lambda_max_mm=params.lambda_max_mm, tol_mm=params.tol_mm,
@@ -156,33 +172,34 @@ def slice_part(zmap: ZMap, nozzle: Nozzle | None = None, params: SliceParams | N
                         pick_schedule_mm=pick_schedule(zmap, angle, lp.width_mm, lp.perimeters, cap),
                         allow_unprintable=True, clearance_mm=params.z_hop_mm,
                         reach_tol_mm=params.reach_tol_mm, perimeters=False)
-        if j == n and params.top_pattern == "fall-line":
+        if _fall_line(params, j, n, face):
             # Streamlines at most w - h apart (the beads' flat tops overlap): that gap is the strip each fills.
+            # A flat tip face prints them downhill, the way it leaves the design.
             tp = plan_top(nls[j], dataclasses.replace(pp, pattern="fall-line", pick_schedule_mm=None,
-                                                      tol_mm=params.top_tol_mm),
-                          extrusion=ExtrusionParams(model="bead", bead_height_mm=stair.skin_mm))
+                                                      tol_mm=params.top_tol_mm if j == n else params.tol_mm),
+                          extrusion=ExtrusionParams(model="bead", bead_height_mm=stair.skin_mm),
+                          fall=FallLineParams(descend=face))
             spacing[j] = lp.width_mm - stair.skin_mm
         else:
             tp = plan(nls[j], params=pp)
             spacing[j] = cap
         shell_plans[j] = [p.points for p in tp.passes]
-    printable, unreachable = check.printable, check.unreachable_fraction
 
     join = _Joiner(params.z_hop_mm)
     pos = np.array(zmap.origin_mm, dtype=float)
-    regions = [region(zmap, stair.layer_field(zmap.z, tops, k)) for k in range(len(tops))]
-    regions = [r for r in regions if not r.is_empty]  # nested: empty regions are the top ones
-    for k, area in enumerate(regions):
-        above = regions[k + lp.support_layers] if k + lp.support_layers < len(regions) else Polygon()
+    layers = [region(zmap, stair.layer_field(zmap.z, tops, k, planar)) for k in range(len(tops))]
+    layers = [r for r in layers if not r.is_empty]  # nested: empty regions are the top ones
+    for k, area in enumerate(layers):
+        above = layers[k + lp.support_layers] if k + lp.support_layers < len(layers) else Polygon()
         h = stair.first_layer_mm if k == 0 else stair.layer_mm
         runs = layer_runs(k, float(tops[k]), h, area, above, lp, pos)
         join.add_planar(runs)
         if join.runs:
             pos = join.runs[-1].points[-1, :2]
         bar.update(1)
-    tops = tops[:len(regions)]
+    tops = tops[:len(layers)]
 
-    outline = region(zmap, np.ones(zmap.shape))
+    outline = region(zmap, np.ones(zmap.shape) if planar is None else np.where(conformal, 1.0, -1.0))
     rings = [xy for poly in polygons(outline) for xy, _ in perimeter_rings(poly, lp.width_mm, lp.perimeters)]
     fill = infill_area(outline, lp.width_mm, lp.perimeters)
     clamped = raised = 0
@@ -192,8 +209,8 @@ def slice_part(zmap: ZMap, nozzle: Nozzle | None = None, params: SliceParams | N
         runs = shell_runs(shell_plans[j], rings, nls[j], rule, fill, width_mm=lp.width_mm, tol_mm=params.tol_mm,
                           spacing_mm=spacing[j], feature=feature, start_xy=pos)
         clamped += _count_clamped(runs, rule, stair)
-        fall = j == n and params.top_pattern == "fall-line"
-        tol = params.top_tol_mm if fall else params.tol_mm
+        fall = _fall_line(params, j, n, face)
+        tol = params.top_tol_mm if fall and j == n else params.tol_mm
         if fall:  # streamline ends side by side at the fill boundary: one run, no travel, no free ends
             runs = link_runs(runs, nls[j], rule, fill, tol_mm=tol, max_link_mm=lp.width_mm)
         # Each run against its own shell's beads laid before it where they stand above S_j (a downhill end's cap).
@@ -206,13 +223,20 @@ def slice_part(zmap: ZMap, nozzle: Nozzle | None = None, params: SliceParams | N
     bar.close()
     if not join.runs:
         raise SurfaceError("nothing to print: the part is smaller than a bead")
-    safe_z = float(np.nanmax(nls[n].z_nl)) + params.z_hop_mm
+    top = nls[n].z_nl if n else final.z_nl
+    safe_z = float(max(np.nanmax(top), join.top)) + params.z_hop_mm
     travels = [approach(join.runs[0].points[0], safe_z), *join.travels, lift_off(join.runs[-1].points[-1], safe_z)]
     return SlicedPart(runs=tuple(join.runs), travels=tuple(travels), origin_mm=zmap.origin_mm, safe_z_mm=safe_z,
-                      layer_tops_mm=tuple(float(t) for t in tops), n_shells=n, printable=bool(printable),
-                      unreachable_fraction=float(unreachable), clamped_segments=clamped, raised_segments=raised,
-                      params=params,
-                      passes=_passes(join.runs, nozzle))
+                      layer_tops_mm=tuple(float(t) for t in tops), n_shells=n, printable=unreachable_share == 0,
+                      unreachable_fraction=unreachable_share, clamped_segments=clamped, raised_segments=raised,
+                      params=params, passes=_passes(join.runs, nozzle), regions=regions)
+
+
+def _fall_line(params: SliceParams, shell: int, n_shells: int, face: bool) -> bool:
+    """Shell ``shell`` is printed along the fall lines: the top one with the fall-line pattern, and with a flat tip
+    face every shell (descending, each leaves what the next one lies on)."""
+    return params.top_pattern == "fall-line" and (shell == n_shells or face)
+
 
 
 def _passes(runs, nozzle: Nozzle) -> tuple:

@@ -73,20 +73,27 @@ class Staircase:
         n = int(math.floor((z_max_mm - self.first_layer_mm) / self.layer_mm + 1e-9)) + 1
         return np.round(self.first_layer_mm + self.layer_mm * np.arange(n), 9)
 
-    def layer_field(self, s_mm, tops_mm: np.ndarray, k: int):
-        """Field >= 0 where layer k is printed, for design heights ``s_mm`` (continuous in S, mm)."""
+    def layer_field(self, s_mm, tops_mm: np.ndarray, k: int, planar=None):
+        """Field >= 0 where layer k is printed, for design heights ``s_mm`` (continuous in S, mm).
+
+        ``planar`` (bool, the shape of ``s_mm``): where the top is printed in planar layers instead of shells,
+        layer k is printed where S >= z_k - h_k / 2 (h_k its height: the nearest layer top to S, as planar
+        slicers round), field S - z_k + h_k / 2.
+        """
         s = np.asarray(s_mm, dtype=float)
         z, z_prev = tops_mm[k], (tops_mm[k - 1] if k > 0 else 0.0)
         s1 = s - self.shell_offset_mm(1)
         extra = np.minimum(s1 - self.min_bead_mm - z, s1 - self.max_bead_mm - z_prev)
-        return np.maximum(s - self.skin_total_mm - z, extra)
+        shelled = np.maximum(s - self.skin_total_mm - z, extra)
+        return shelled if planar is None else np.where(planar, s - z + 0.5 * (z - z_prev), shelled)
 
-    def layer_count(self, s_mm, tops_mm: np.ndarray):
+    def layer_count(self, s_mm, tops_mm: np.ndarray, planar=None):
         """Number of planar layers printed under design heights ``s_mm`` (int64, same shape; 0 where NaN).
 
         Both conditions of the module docstring hold for a prefix of the layers, so the count is the
         longer prefix: layers with z_k <= S - T_skin, and layers with z_k <= S_1 - min bead whose
-        layer below (the bed for k = 0) has z_{k-1} <= S_1 - max bead.
+        layer below (the bed for k = 0) has z_{k-1} <= S_1 - max bead. Where ``planar``: the layers with
+        z_k - h_k / 2 <= S (:meth:`layer_field`).
         """
         s = np.asarray(s_mm, dtype=float)
         ok = np.isfinite(s)
@@ -96,11 +103,16 @@ class Staircase:
         c1 = np.searchsorted(tops_mm, s1 - self.min_bead_mm, side="right")
         c2 = np.searchsorted(tops_mm, s1 - self.max_bead_mm, side="right")
         n_b = np.where(s1 - self.max_bead_mm >= 0, np.minimum(c1, c2 + 1), 0)
-        return np.where(ok, np.maximum(n_a, n_b), 0).astype(np.int64)
+        count = np.maximum(n_a, n_b)
+        if planar is not None:
+            mid = tops_mm - 0.5 * np.diff(tops_mm, prepend=0.0)
+            count = np.where(planar, np.searchsorted(mid, s, side="right"), count)
+        return np.where(ok, count, 0).astype(np.int64)
 
-    def floor_mm(self, s_mm, tops_mm: np.ndarray):
-        """Top of the planar body under design heights ``s_mm`` (0: the bed), mm; same shape as ``s_mm``."""
-        count = self.layer_count(s_mm, tops_mm)
+    def floor_mm(self, s_mm, tops_mm: np.ndarray, planar=None):
+        """Top of the planar body under design heights ``s_mm`` (0: the bed), mm; same shape as ``s_mm``.
+        ``planar`` as for :meth:`layer_count`."""
+        count = self.layer_count(s_mm, tops_mm, planar)
         return np.where(count > 0, tops_mm[np.maximum(count - 1, 0)], 0.0)
 
     def shell_height_mm(self, s_mm, tops_mm: np.ndarray, shell: int):
@@ -175,7 +187,11 @@ class SliceParams:
         Chord and line-check tolerance of the fall-line top shell (> 0); default the quality preset's
         (:data:`nozzlepath.paths.top.fall_line.QUALITY`). The raster top and the inner shells use ``tol_mm``.
     allow_unprintable : bool
-        Print the shells on their NL-surfaces even where the nozzle cannot reach the design.
+        Print the shells over the whole top on their NL-surfaces, even where the head cannot leave the design
+        (default: planar top layers there, :mod:`nozzlepath.paths.part.regions`).
+    require_conformal : bool
+        Refuse (``UnprintableError``) a top the head cannot print conformally everywhere, instead of printing
+        planar top layers where it cannot.
     z_hop_mm : float
         Travel height (> 0) above everything printed along a travel.
     """
@@ -189,6 +205,7 @@ class SliceParams:
     top_pattern: str = "fall-line"
     top_tol_mm: float = QUALITY["tol_mm"]
     allow_unprintable: bool = False
+    require_conformal: bool = False
     z_hop_mm: float = 0.4
 
     def __post_init__(self):
@@ -203,8 +220,12 @@ class SliceParams:
         s("top_tol_mm", TOLERANCE_MM.check("top_tol_mm", self.top_tol_mm))
         if self.top_pattern not in TOP_PATTERNS:
             raise ParameterError(f"top_pattern must be one of {TOP_PATTERNS}, got {self.top_pattern!r}")
-        if not isinstance(self.allow_unprintable, bool):
-            raise ParameterError(f"allow_unprintable must be True or False, got {self.allow_unprintable!r}")
+        for name in ("allow_unprintable", "require_conformal"):
+            if not isinstance(getattr(self, name), bool):
+                raise ParameterError(f"{name} must be True or False, got {getattr(self, name)!r}")
+        if self.allow_unprintable and self.require_conformal:
+            raise ParameterError("allow_unprintable and require_conformal: give one or the other (shells everywhere "
+                                 "anyway, or a refusal where the head cannot print them)")
         s("z_hop_mm", CLEARANCE_MM.check("z_hop_mm", self.z_hop_mm))
         if not self.z_hop_mm > 0:
             raise ParameterError("z_hop_mm must be > 0, got 0")

@@ -42,9 +42,9 @@ from tqdm import tqdm
 from ...checks import number
 from ...cspace import field as nlfield
 from ...cspace.nlsurface import NLSurface
-from ...cspace.printability import check_printability
+from ...cspace.printability import require_printable
 from ...deposit.bead import bead_height_mm, max_bead_area_mm2
-from ...errors import ParameterError, SurfaceError, UnprintableError
+from ...errors import ParameterError, SurfaceError
 from ...tolerances import LENGTH_EPS_MM
 from ..extrusion import extruder_positions, filament_per_mm
 from ..ordering import chain_nearest, low_travel
@@ -76,11 +76,16 @@ class FallLineParams:
         A path ends where it comes this close to another (0 < gap_min <= gap_max); None: gap_max / 2.
     flat_slope_deg : float
         Below this inclination of the NL-surface (in [0, 45)) the region is flat and rastered.
+    descend : bool
+        Print every fall-line path downhill (its higher end first, never reversed by the ordering): a flat tip
+        face leaves the design behind a descending path and stands tan(slope) r above it behind an ascending
+        one (:mod:`nozzlepath.cspace.reach`). Default False: nearest-end chaining may reverse any path.
     """
 
     gap_max_mm: float | None = None
     gap_min_mm: float | None = None
     flat_slope_deg: float = 1.0
+    descend: bool = False
 
     def __post_init__(self):
         s = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
@@ -91,6 +96,8 @@ class FallLineParams:
         if self.gap_max_mm is not None and self.gap_min_mm is not None and self.gap_min_mm > self.gap_max_mm:
             raise ParameterError(f"gap_min_mm must be <= gap_max_mm = {self.gap_max_mm:g}, got {self.gap_min_mm:g}")
         s("flat_slope_deg", number("flat_slope_deg", self.flat_slope_deg, low=0.0, high=45.0, high_open=True))
+        if not isinstance(self.descend, bool):
+            raise ParameterError(f"descend must be True or False, got {self.descend!r}")
 
 
 def laid_bead_height_mm(nls: NLSurface, width_mm: float, extrusion: ExtrusionParams) -> float:
@@ -380,9 +387,7 @@ def plan_top(surface, params: PlanParams | None = None, *, extrusion: ExtrusionP
     nls = resolve_surface(surface, nozzle)
     zm = nls.zmap
     gap_min, _ = gap_bounds_mm(nls, params, extrusion, fall)
-    report = check_printability(nls, params.reach_tolerance_mm, suggest_nozzle=False)
-    if not report.printable and not params.allow_unprintable:
-        raise UnprintableError(report.summary(), report)
+    unreachable = require_printable(nls, params.reach_tolerance_mm, params.allow_unprintable)
     loops = perimeter_loops(zm) if params.perimeters else []
     walker = Walker(nls, params)
     fixed = [(r, -1 - k, "perimeter") for k, loop in enumerate(loops) for r in walker.perimeter(loop)]
@@ -403,7 +408,10 @@ def plan_top(surface, params: PlanParams | None = None, *, extrusion: ExtrusionP
     here = runs[n_fixed - 1][0][-1, :2] if n_fixed else np.array(zm.origin_mm)
     free = runs[n_fixed:]
     if free:
-        order, rev = chain_nearest([r[0][0, :2] for r in free], [r[0][-1, :2] for r in free], here)
+        fixed_way = np.array([fall.descend and kind == "fall-line" for _, _, kind in free])
+        free = [(r[::-1] if down and r[0, 2] < r[-1, 2] else r, k, kind)
+                for (r, k, kind), down in zip(free, fixed_way, strict=True)]
+        order, rev = chain_nearest([r[0][0, :2] for r in free], [r[0][-1, :2] for r in free], here, ~fixed_way)
         free = [(free[i][0][::-1] if flip else free[i][0], free[i][1], free[i][2])
                 for i, flip in zip(order.tolist(), rev.tolist(), strict=True)]
     rate = filament_per_mm(nls.nozzle, params.width_mm, extrusion)
@@ -422,8 +430,8 @@ def plan_top(surface, params: PlanParams | None = None, *, extrusion: ExtrusionP
     return Toolpath(
         passes=tuple(passes), travels=tuple(travels), params=params, extrusion=extrusion,
         origin_mm=zm.origin_mm, safe_z_mm=safe_z, max_gouge_mm=float(walker.gouge),
-        max_float_mm=float(walker.float), printable=bool(report.printable),
-        unreachable_fraction=float(report.unreachable_fraction), n_lines=len(streams) + len(rasters),
+        max_float_mm=float(walker.float), printable=unreachable == 0,
+        unreachable_fraction=unreachable, n_lines=len(streams) + len(rasters),
         n_perimeters=len(loops), n_splits=int(walker.splits), n_breaks=int(walker.breaks),
         min_pick_spacing_mm=float(gap_min), n_short_runs=len(short),
         short_run_length_mm=float(sum(np.linalg.norm(np.diff(r[0], axis=0), axis=1).sum() for r in short)),

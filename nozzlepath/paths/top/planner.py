@@ -24,9 +24,9 @@ import numpy as np
 from tqdm import tqdm
 
 from ...cspace.nozzle import Nozzle
-from ...cspace.printability import check_printability
+from ...cspace.printability import require_printable
 from ...deposit.bead import bead_height_mm, max_bead_area_mm2
-from ...errors import ParameterError, SurfaceError, UnprintableError
+from ...errors import ParameterError, SurfaceError
 from ...tolerances import LENGTH_EPS_MM, PICK_SNAP_MM
 from ..extrusion import extruder_positions, filament_per_mm
 from ..printed import printed_surface
@@ -93,9 +93,7 @@ def plan(surface, nozzle: Nozzle | None = None, params: PlanParams | None = None
     loops = perimeter_loops(zm)
     frame, _, v_max = raster_frame(zm, params.angle_deg, loops=loops)
     _check_line_count(params, v_max)
-    report = check_printability(nls, params.reach_tolerance_mm, suggest_nozzle=False)
-    if not report.printable and not params.allow_unprintable:
-        raise UnprintableError(report.summary(), report)
+    unreachable = require_printable(nls, params.reach_tolerance_mm, params.allow_unprintable)
     fld = frame.field(nls)
     walker = Walker(nls, params)
     runs = []  # (points, v_mm, line_index, kind)
@@ -171,8 +169,8 @@ def plan(surface, nozzle: Nozzle | None = None, params: PlanParams | None = None
     return Toolpath(
         passes=tuple(passes), travels=tuple(travels), params=params, extrusion=extrusion,
         origin_mm=zm.origin_mm, safe_z_mm=safe_z, max_gouge_mm=float(walker.gouge),
-        max_float_mm=float(walker.float), printable=bool(report.printable),
-        unreachable_fraction=float(report.unreachable_fraction), n_lines=line, n_perimeters=len(loops),
+        max_float_mm=float(walker.float), printable=unreachable == 0,
+        unreachable_fraction=unreachable, n_lines=line, n_perimeters=len(loops),
         n_splits=int(walker.splits), n_breaks=int(walker.breaks),
         min_pick_spacing_mm=float(min_dv) if math.isfinite(min_dv) else 0.0,
         n_fill_lines=n_fill, n_short_runs=len(short),

@@ -90,7 +90,7 @@ def _check_size(zmap: ZMap, stair: Staircase) -> np.ndarray:
     if np.nanmin(zmap.z) < 0:
         raise SurfaceError(f"the part lies between the bed (z = 0) and the surface, but the surface goes down to "
                            f"{float(np.nanmin(zmap.z)):g} mm: shift it up (all heights >= 0)")
-    tops = stair.tops_mm(float(np.nanmax(zmap.z)) + 0.5 * stair.layer_mm)  # a planar top rounds to the nearest
+    tops = stair.tops_mm(float(np.nanmax(zmap.z)) + 0.5 * max(stair.layer_mm, stair.first_layer_mm))  # nearest top
     if tops.size > 100_000:
         raise ParameterError(f"layer_height_mm = {stair.layer_mm:g} needs {tops.size} layers for a part "
                              f"{float(np.nanmax(zmap.z)):g} mm tall; at most 100000 (heights are in mm)")

@@ -85,7 +85,7 @@ class Staircase:
         s1 = s - self.shell_offset_mm(1)
         extra = np.minimum(s1 - self.min_bead_mm - z, s1 - self.max_bead_mm - z_prev)
         shelled = np.maximum(s - self.skin_total_mm - z, extra)
-        return shelled if planar is None else np.where(planar, s - z + 0.5 * (z - z_prev), shelled)
+        return shelled if planar is None else np.where(planar, s - (z - 0.5 * (z - z_prev)), shelled)
 
     def layer_count(self, s_mm, tops_mm: np.ndarray, planar=None):
         """Number of planar layers printed under design heights ``s_mm`` (int64, same shape; 0 where NaN).
@@ -113,6 +113,8 @@ class Staircase:
         """Top of the planar body under design heights ``s_mm`` (0: the bed), mm; same shape as ``s_mm``.
         ``planar`` as for :meth:`layer_count`."""
         count = self.layer_count(s_mm, tops_mm, planar)
+        if not len(tops_mm):  # a part lower than the first layer: the bed
+            return np.zeros(count.shape)
         return np.where(count > 0, tops_mm[np.maximum(count - 1, 0)], 0.0)
 
     def shell_height_mm(self, s_mm, tops_mm: np.ndarray, shell: int):

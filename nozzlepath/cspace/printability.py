@@ -123,13 +123,13 @@ class PrintabilityReport:
         lines = []
         if self.printable:
             lines.append(
-                f"printable: yes. The nozzle reaches the whole part ({self.part_area_mm2:.4g} mm^2) within "
+                f"printable: yes. The head reaches the whole part ({self.part_area_mm2:.4g} mm^2) within "
                 f"tol {self.tol_mm:g} mm; the largest gap is {self.max_gap_mm:.4f} mm."
             )
         else:
             x, y = self.max_gap_xy_mm
             lines.append(
-                f"printable: no. The nozzle cannot reach {self.unreachable_area_mm2:.4g} mm^2 "
+                f"printable: no. The head cannot reach {self.unreachable_area_mm2:.4g} mm^2 "
                 f"({percent_text(self.unreachable_fraction)} % of the part) within tol {self.tol_mm:g} mm"
                 + self._shares() + f"; the largest gap is {self.max_gap_mm:.3f} mm at (x, y) = ({x:.2f}, {y:.2f}) "
                 f"mm, where the {self.max_gap_part or self.limiting_part} touches the surface first."

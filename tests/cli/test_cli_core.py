@@ -78,13 +78,25 @@ def test_bad_arrays(tmp_path):
 def test_check_exit_codes_json_and_plot(tmp_path, shared):
     np.save(tmp_path / "peaks.npy", shared("peaks")[::2, ::2])
     rep, png = tmp_path / "r.json", tmp_path / "g.png"
-    r = run("check", tmp_path / "peaks.npy", "--spacing", 0.2, "--json", rep, "--plot", png)
-    assert r.returncode == 3 and "printable: no" in r.stdout
+    r = run("check", tmp_path / "peaks.npy", "--spacing", 0.2, "--json", rep, "--plot", png, "--printer", "none")
+    assert r.returncode == 3 and "printable: no" in r.stdout and "head: nozzle: point tip" in r.stdout
     d = json.loads(rep.read_text())
     assert d["printable"] is False and d["limiting_part"] == "cone" and d["max_printable_half_angle_deg"] < 40
     assert png.read_bytes()[:4] == b"\x89PNG"
-    r = run("check", tmp_path / "peaks.npy", "--spacing", 0.2, "--half-angle", 25)
+    r = run("check", tmp_path / "peaks.npy", "--spacing", 0.2, "--half-angle", 25, "--printer", "none")
     assert r.returncode == 0 and "printable: yes" in r.stdout
+
+
+def test_check_uses_the_printers_head_by_default_and_names_it(tmp_path, shared):
+    np.save(tmp_path / "peaks.npy", shared("peaks")[::2, ::2])
+    rep = tmp_path / "r.json"
+    r = run("check", tmp_path / "peaks.npy", "--spacing", 0.2, "--json", rep, "--printer", "ender3")
+    assert r.returncode == 3 and "head: Creality Ender-3 stock hotend and shroud: tip face 1 mm" in r.stdout
+    d = json.loads(rep.read_text())
+    assert d["toolhead"]["name"] == "Creality Ender-3 stock hotend and shroud"
+    assert d["limiting_part"] in {p["name"] for p in d["toolhead"]["parts"]}
+    r = run("check", tmp_path / "peaks.npy", "--spacing", 0.2, "--printer", "ender3", "--toolhead", "none")
+    assert "head: nozzle: point tip" in r.stdout
 
 
 def test_check_refuses_bad_output_paths_before_work(tmp_path, dome_small):

@@ -20,7 +20,7 @@ def work(tmp_path, shared, monkeypatch):
     (tmp_path / "n.json").write_text(json.dumps({"half_angle": 40}))
     (tmp_path / "nz.gcode").write_text(json.dumps({"half_angle": 40}))  # a JSON nozzle under a .gcode name
     (tmp_path / "h.gcode").write_text("; my header\n")
-    assert main(["plan", "a.npy", "--spacing", "0.8", "-o", "g.gcode", "--quiet"]) == 0
+    assert main(["plan", "a.npy", "--spacing", "0.8", "-o", "g.gcode", "--quiet", "--toolhead", "none"]) == 0
     (tmp_path / "g.json").write_bytes((tmp_path / "g.gcode").read_bytes())  # G-code under a .json name
     return tmp_path
 
@@ -61,7 +61,8 @@ def test_plan_outputs_as_a_set_on_a_full_disk(work, capsys, monkeypatch):
 
     monkeypatch.setattr(fileio.os, "write", full_disk)
     before = sorted(os.listdir(work))
-    assert main(["plan", "a.npy", "--spacing", "0.8", "-o", "p.gcode", "--json", "p.json", "--quiet"]) == 2
+    assert main(["plan", "a.npy", "--spacing", "0.8", "-o", "p.gcode", "--json", "p.json", "--quiet",
+                 "--toolhead", "none"]) == 2
     err = capsys.readouterr().err
     assert "cannot write --json p.json: No space left on device; no output was written" in err
     assert sorted(os.listdir(work)) == before  # neither file, no temporary

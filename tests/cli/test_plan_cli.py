@@ -26,7 +26,9 @@ def shared_path(shared, name):
 @pytest.mark.parametrize("name", ["dome", "saddle", "wave"])
 def test_shared_surfaces_plan(tmp_path, shared, capsys, name):
     out, rep = tmp_path / f"{name}.gcode", tmp_path / f"{name}.json"
-    assert main(["plan", shared_path(shared, name), "-o", str(out), "--json", str(rep), "--quiet"]) == 0
+    # The paper's point tip (--toolhead none): the planner's own guarantees; the printer's head is tested below.
+    assert main(["plan", shared_path(shared, name), "-o", str(out), "--json", str(rep), "--quiet",
+                 "--toolhead", "none"]) == 0
     report = json.loads(rep.read_text())
     assert REPORT_KEYS <= set(report)
     assert report["printable"] is True and report["unreachable_fraction"] == 0.0
@@ -35,14 +37,24 @@ def test_shared_surfaces_plan(tmp_path, shared, capsys, name):
     assert "planned" in capsys.readouterr().out
 
 
+def test_the_printers_head_is_the_default_and_its_refusal_names_the_part(tmp_path, shared, capsys):
+    out, rep = tmp_path / "dome.gcode", tmp_path / "dome.json"
+    # The shared dome's corners fall 7 mm: the ender3's sock and block cannot follow the tip down there.
+    assert main(["plan", shared_path(shared, "dome"), "--printer", "ender3", "-o", str(out), "--json", str(rep),
+                 "--quiet"]) == 3
+    err = capsys.readouterr().err
+    assert "silicone sock" in err and not out.exists() and not rep.exists()
+
+
 def test_peaks_is_refused_with_the_check_message_then_planned_when_allowed(tmp_path, shared, capsys):
     out, rep = tmp_path / "peaks.gcode", tmp_path / "peaks.json"
     path = shared_path(shared, "peaks")
-    assert main(["plan", path, "-o", str(out), "--json", str(rep), "--quiet"]) == 3
+    assert main(["plan", path, "-o", str(out), "--json", str(rep), "--quiet", "--toolhead", "none"]) == 3
     err = capsys.readouterr().err
     assert "unprintable" in err and "cone half-angle" in err
     assert not out.exists() and not rep.exists()
-    assert main(["plan", path, "-o", str(out), "--json", str(rep), "--quiet", "--allow-unprintable"]) == 0
+    assert main(["plan", path, "-o", str(out), "--json", str(rep), "--quiet", "--allow-unprintable",
+                 "--toolhead", "none"]) == 0
     report = json.loads(rep.read_text())
     assert report["printable"] is False and 0 < report["unreachable_fraction"] < 0.2
     assert "cannot reach" in capsys.readouterr().err  # warnings go to stderr, as simulate's do
@@ -50,7 +62,7 @@ def test_peaks_is_refused_with_the_check_message_then_planned_when_allowed(tmp_p
 
 def test_same_inputs_same_bytes_and_plot(tmp_path, small):
     args = ["plan", small, "--spacing", "0.4", "--angle", "20", "--pattern", "zigzag", "--retract", "0.5",
-            "--relative-e", "--extrusion", "bead", "--bead-height", "0.25", "--quiet"]
+            "--relative-e", "--extrusion", "bead", "--bead-height", "0.25", "--quiet", "--toolhead", "none"]
     a, b = tmp_path / "a.gcode", tmp_path / "b.gcode"
     assert main(args + ["-o", str(a), "--json", str(tmp_path / "a.json"), "--plot", str(tmp_path / "a.png")]) == 0
     assert main(args + ["-o", str(b), "--json", str(tmp_path / "b.json")]) == 0
@@ -66,7 +78,7 @@ def test_no_perimeters_plans_the_passes_alone(tmp_path, small):
     for extra in ([], ["--no-perimeters"]):
         rep = tmp_path / "r.json"
         assert main(["plan", small, "--spacing", "0.4", "-o", str(tmp_path / "o.gcode"), "--json", str(rep),
-                     "--quiet", *extra]) == 0
+                     "--quiet", "--toolhead", "none", *extra]) == 0
         reports.append(json.loads(rep.read_text()))
     with_loops, without = reports
     assert with_loops["perimeters"] is True and with_loops["n_perimeters"] == 1

@@ -13,7 +13,7 @@ from nozzlepath.surface.zmap import ZMap
 H = 0.2
 REPORT_KEYS = {"layers", "shells", "runs", "features", "extruded_length_mm", "travel_length_mm", "filament_mm",
                "moves", "retractions", "est_print_time_s", "printable", "unreachable_fraction", "clamped_segments",
-               "shell_bead_height_mm", "lifts", "z_travel_mm", "printer", "self_check"}
+               "shell_bead_height_mm", "lifts", "z_travel_mm", "printer", "self_check", "toolhead", "top_regions"}
 
 
 def _dome():
@@ -88,21 +88,37 @@ def test_bare_toolpath_and_same_inputs_same_bytes(tmp_path, surface):
     assert sim.report["interior"]["uncovered_share"] == 0.0
 
 
-def test_unprintable_top_is_refused_then_sliced_when_allowed(tmp_path, capsys):
+def test_a_top_the_head_cannot_reach_is_sliced_hybrid_or_refused_when_conformal_is_required(tmp_path, capsys):
     y, x = np.mgrid[0:41, 0:41] * H
     spike = np.where(np.hypot(x - 4, y - 4) < 1.0, 4.0, 1.0)  # a 3 mm post: no cone reaches its foot
     path = tmp_path / "post.npy"
     np.save(path, spike)
-    out, rep = tmp_path / "post.gcode", tmp_path / "post.json"
-    args = ["slice", str(path), "--spacing", str(H), "-o", str(out), "--json", str(rep), "--quiet"]
-    assert main(args) == 3
+    out, rep, png = tmp_path / "post.gcode", tmp_path / "post.json", tmp_path / "post.png"
+    args = ["slice", str(path), "--spacing", str(H), "-o", str(out), "--json", str(rep), "--quiet",
+            "--toolhead", "none"]
+    assert main(args + ["--require-conformal"]) == 3
     err = capsys.readouterr().err
     assert "unprintable" in err and "cone half-angle" in err
     assert not out.exists() and not rep.exists()
-    assert main(args + ["--allow-unprintable"]) == 0
+    # By default: planar top layers around the post's foot, where the cone keeps the tip away; shells elsewhere.
+    assert main(args + ["--plot", str(png)]) == 0
     report = json.loads(rep.read_text())
+    regions = report["top_regions"]
     assert report["printable"] is False and 0 < report["unreachable_fraction"] < 0.5
-    assert "cannot reach" in capsys.readouterr().err
+    assert 0.3 < regions["conformal_share"] < 1.0 and set(regions["planar_by_part_mm2"]) <= {"cone", "small region"}
+    assert regions["planar_by_part_mm2"]["cone"] > 0 and report["self_check"]["collisions"] == 0
+    assert "% conformal shells" in capsys.readouterr().out and png.read_bytes()[:4] == b"\x89PNG"
+    # Planar layers rise beside the post to its top (4 mm: 20 layers); shelled, the body stops 3 shells lower.
+    assert report["layers"] == 20
+    # With --allow-unprintable the shells cover the whole top on the C-space, off the design by the foot, where
+    # their own level bead tops stand in the way of later runs: the self-check finds it, and nothing is written.
+    out.unlink()
+    rep.unlink()
+    assert main(args + ["--allow-unprintable"]) == 4
+    assert "collision:" in capsys.readouterr().err and not out.exists() and not rep.exists()
+    with pytest.raises(SystemExit) as exc:  # one or the other
+        main(args + ["--allow-unprintable", "--require-conformal"])
+    assert exc.value.code == 2 and "not allowed with" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("flags,named", [
@@ -206,22 +222,25 @@ def test_only_travels_as_long_as_the_retract_min_travel_are_retracted(tmp_path, 
         assert retracted.all()
 
 
-def test_unprintable_slice_is_self_checked_and_its_collisions_are_reported(tmp_path, capsys, monkeypatch):
+def test_every_slice_is_self_checked_and_a_collision_is_an_error_writing_nothing(tmp_path, surface, capsys,
+                                                                                  monkeypatch):
     import nozzlepath.cli.slice as slice_cli
 
     calls = []
+    real = slice_cli.self_check
 
     def fake_check(*args, **kwargs):
         calls.append(1)
-        return {"collisions": 7, "worst": {"penetration_mm": 0.2331, "kind": "extruding", "line": 108452}}
+        found = real(*args, **kwargs)
+        return dict(found, collisions=7, worst={"penetration_mm": 0.2331, "kind": "extruding", "line": 108452})
 
     monkeypatch.setattr(slice_cli, "self_check", fake_check)
-    y, x = np.mgrid[0:41, 0:41] * H
-    path = tmp_path / "post.npy"
-    np.save(path, np.where(np.hypot(x - 4, y - 4) < 1.0, 4.0, 1.0))
-    out = tmp_path / "post.gcode"
-    assert main(["slice", str(path), "--spacing", str(H), "-o", str(out), "--quiet", "--allow-unprintable"]) == 0
-    assert calls == [1]  # checked without --json: an unprintable top is where collisions come from
+    out, rep = tmp_path / "part.gcode", tmp_path / "part.json"
+    assert main(["slice", surface, "--spacing", str(H), "-o", str(out), "--json", str(rep), "--quiet",
+                 "--toolhead", "none"]) == 4
+    assert calls == [1]  # a printable top, checked all the same
     err = capsys.readouterr().err
-    assert "self-check found 7 moves" in err and "0.233 mm" in err and "line 108452" in err
-    assert "collision-free" not in err
+    assert "collision:" in err and "found 7 moves" in err and "0.233 mm" in err and "line 108452" in err
+    assert not out.exists() and not rep.exists()
+    monkeypatch.setattr(slice_cli, "self_check", real)
+    assert main(["slice", surface, "--spacing", str(H), "-o", str(out), "--quiet", "--toolhead", "none"]) == 0

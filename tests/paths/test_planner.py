@@ -342,7 +342,9 @@ def test_peaks_is_refused_then_planned_with_allow_unprintable(shared):
 
 def test_reach_tolerance_is_separate_from_the_chord_tolerance():
     x, y = grid(n=81)
-    zm = ZMap(1.0 + 0.05 * x, H)  # slope 0.05: a 0.6 mm flat face rests 0.015 mm above it
+    # A valley z = k u^2 (|u| <= 1 mm): a 0.6 mm flat face leaves its bottom k r^2 = 0.015 mm full (cspace.reach).
+    u = np.clip(x - 0.5 * x.max(), -1.0, 1.0)
+    zm = ZMap(1.0 + 0.015 / 0.09 * u * u, H)
     nozzle = Nozzle(tip_diameter_mm=0.6)
     with pytest.raises(UnprintableError):
         plan(zm, nozzle, PlanParams(tol_mm=0.01))

@@ -89,8 +89,14 @@ def _summary(report) -> str:
     lines.append(f"collisions: {c['collisions']} moves ({c['extruding_collisions']} extruding, "
                  f"{c['travel_collisions']} travel/vertical; tol {c['tol_mm']} mm, contact {c['contact_mm']} mm); "
                  f"{c['travels_within_clearance']} travels closer than the clearance {c['clearance_mm']} mm"
-                 + ("" if worst is None else f"; worst: line {worst['line']} ({worst['kind']}), "
+                 + ("" if worst is None else f"; worst: line {worst['line']} ({worst['kind']}, {worst['part']}), "
                     f"{worst['penetration_mm']:.4f} mm into the material laid before it"))
+    if c["collisions"]:
+        parts = ", ".join(f"{name} {n}" for name, n in sorted(c["by_part"].items(), key=lambda kv: -kv[1]) if n)
+        face = c["face"]
+        lines.append(f"collisions by the head part that presses deepest: {parts}"
+                     + (f" (a {face['diameter_mm']} mm tip face: the last {face['fresh_window_mm']} mm of its own run "
+                        "is fresh, ironed, not a collision)" if face["diameter_mm"] > 0 else ""))
     o = c["overfill"]
     if o["area_share"] is not None:
         lines.append(f"over-fill: {100 * o['area_share']:.2f} % of the covered part holds more than "

@@ -26,6 +26,7 @@ import numpy as np
 from ..surface.zmap import ZMap
 from ..tolerances import BEAD_EDGE_EPS_MM
 from .bead import edge_drop_mm
+from .face import FreshWindows, squeezed_top_mm
 
 #: Segments rasterised per call of the numba kernel (granularity of the progress bar).
 _CHUNK = 131072
@@ -125,11 +126,15 @@ def _row_span(py, dx, dy, l2, half):
 
 
 @numba.njit(cache=True)
-def rasterise_segments(seg, width, height, prev_dir, next_dir, spacing, top, owner, touched, first):
+def rasterise_segments(seg, width, height, prev_dir, next_dir, spacing, top, owner, touched, first, face_seg,
+                       n_window, face_r):
     """Raise ``top`` (ny, nx) to each bead's top over the nodes it covers; ``owner`` gets the bead index,
     ``touched[k]`` whether bead k covers any node.
 
     seg : (m, 6) x0 y0 z0 x1 y1 z1 (mm, design frame with node (0, 0) at x = y = 0).
+    face_seg, n_window, face_r : the tip faces that squeeze each bead while fresh (:mod:`nozzlepath.deposit.face`):
+    bead k's top is ironed by the faces of radius ``face_r`` (mm) along ``face_seg[first + k : first + k +
+    n_window[k]]`` (same frame); ``face_r`` 0 leaves every top raw.
     """
     ny, nx = top.shape
     for k in range(seg.shape[0]):
@@ -173,14 +178,19 @@ def rasterise_segments(seg, width, height, prev_dir, next_dir, spacing, top, own
                 if drop == np.inf:
                     continue
                 touched[k] = True
-                z = z0 + t * (z1 - z0) - drop
+                zc = z0 + t * (z1 - z0)
+                z = zc - drop
+                if face_r > 0.0:
+                    z = squeezed_top_mm(z, zc - hb, j * spacing, i * spacing, face_seg, first + k,
+                                        first + k + n_window[k], face_r, t)
                 if z > top[i, j]:
                     top[i, j] = z
                     owner[i, j] = first + k
 
 
-def rasterise(beads: Beads, zmap: ZMap, *, progress: bool = False):
-    """Top surface of the beads on the Z-map's grid.
+def rasterise(beads: Beads, zmap: ZMap, *, face: FreshWindows | None = None, progress: bool = False):
+    """Top surface of the beads on the Z-map's grid, each squeezed by the tip face while fresh where ``face`` is
+    given (:func:`nozzlepath.deposit.face.fresh_windows`; None: the raw beads).
 
     Returns
     -------
@@ -196,6 +206,8 @@ def rasterise(beads: Beads, zmap: ZMap, *, progress: bool = False):
     touched = np.zeros(beads.move.shape, dtype=np.bool_)
     seg = np.ascontiguousarray(np.concatenate([beads.start_mm, beads.end_mm], axis=1))
     n = seg.shape[0]
+    n_window = np.zeros(n, np.int64) if face is None else np.ascontiguousarray(face.n_window)
+    face_r = 0.0 if face is None else float(face.radius_mm)
     bar = None
     if progress and n > _CHUNK:
         from tqdm import tqdm
@@ -205,7 +217,8 @@ def rasterise(beads: Beads, zmap: ZMap, *, progress: bool = False):
         b = min(a + _CHUNK, n)
         rasterise_segments(seg[a:b], np.ascontiguousarray(beads.width_mm[a:b]),
                            np.ascontiguousarray(beads.height_mm[a:b]), np.ascontiguousarray(beads.prev_dir[a:b]),
-                           np.ascontiguousarray(beads.next_dir[a:b]), zmap.spacing_mm, top, owner, touched[a:b], a)
+                           np.ascontiguousarray(beads.next_dir[a:b]), zmap.spacing_mm, top, owner, touched[a:b], a, seg,
+                           n_window[a:b], face_r)
         if bar is not None:
             bar.update(b - a)
     if bar is not None:

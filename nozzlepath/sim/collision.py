@@ -20,9 +20,27 @@ surface's height touches it, as a planar slicer's travel over the layer it print
 along its prime line). A travel that comes closer than ``clearance_mm`` to the material without entering it is
 counted apart (``travels_within_clearance``), not as a collision.
 
-The bead being laid by the move itself is not "before" it. With a point tip and a printable slope (the
-cone steeper than the surface) the beads laid just before, under and behind the tip, stand below the cone:
-PrusaSlicer's planar output and ``nozzlepath plan``'s top pass come out clean.
+Only cooled material is "before" a move: a bead enters D when it is released
+(:mod:`nozzlepath.deposit.face`): once the tip has gone the tip face's diameter d of path past it along its run,
+or its run has ended; with its top squeezed by the faces that ironed it while fresh. The bead a move lays, and
+with a flat face the fresh beads of its run within d behind it, are exempt from the whole head. That is safe:
+while fresh, a bead is squeezed under the face of every move of its window, so the face stands on or above it
+wherever it covers it; the fresh nodes lie within half a bead width of the path the tip swept (inside the face's
+swept footprint where the bead is no wider than the face), at most at the tip's height where it laid them, so only
+the cone's foot can meet them beyond the face, and only where the bead behind the tip rises faster than the cone
+(a slope steeper than the cone, which the head cannot print anyway); the parts above the cone stand higher
+still. What it leaves out:
+a fresh bead under the cone or a higher part on such a slope, and the face pressing into a fresh bead deeper than
+the bead is tall (the squeeze stops at the bead's bottom; what lies under it is older and is checked). With a
+point tip (d = 0) each bead is released at the next move: the bead being laid by the move itself is not
+"before" it. With a printable slope (the cone steeper than the surface) the beads laid just before, under and
+behind the tip, stand below the cone: PrusaSlicer's planar output and ``nozzlepath plan``'s top pass come out
+clean. Beads are laid into the pyramid in the kernel at their release move (the release moves are computed
+beforehand, vectorised).
+
+Each colliding move names the head part that presses deepest (:mod:`nozzlepath.sim.head_parts`): the move is
+searched again with each part alone, bounded below by the whole head's penetration, so it costs about one pruned
+search per part.
 
 Over-extrusion (plastic per area against what the layers can hold): every bead adds its cross-section's
 thickness at each node it covers (the rounded rectangle of :mod:`nozzlepath.deposit.bead`, h wide open over
@@ -44,12 +62,14 @@ import numpy as np
 from scipy import ndimage
 
 from ..cspace.nozzle import Nozzle
-from ..cspace.pyramid import kernel_params, pyramid_layout, search_segment
+from ..cspace.pyramid import KernelParams, kernel_params, pyramid_layout, search_segment
 from ..deposit.beads import Beads, rasterise_segments
+from ..deposit.face import fresh_windows
 from ..errors import ParameterError
 from ..gcode.read import Moves
 from ..tolerances import BEAD_EDGE_EPS_MM
 from .defaults import CONTACT_MM, CollisionParams
+from .head_parts import part_kernels
 
 #: A sloped move is split until the tip's height varies by at most this (mm) over a piece: pen is exact to it.
 Z_SPLIT_MM = 1e-4
@@ -128,12 +148,29 @@ def _penetration(pyr, offs, shapes, seg, h, thr, kp, stack_t):
 
 
 @numba.njit(cache=True)
-def _deposit(pyr, offs, shapes, nx, seg, width, height, prev_dir, next_dir, h, column):
+def _blame(pyr, offs, shapes, seg, h, lim, total, pk_scal, pk_boxes, pk_discs, box_span, disc_span, stack_t):
+    """Row of the head part (:func:`nozzlepath.sim.head_parts.part_kernels`) that presses deepest in one move whose
+    whole head goes ``total`` > ``lim`` (its collision threshold) into the material: the first whose own kernel
+    reaches ``total`` (to the split's precision, :data:`Z_SPLIT_MM`); each search is bounded below by that, so a
+    part that does not reach it is pruned at once. 0 (the tip face) where none does (float rounding)."""
+    floor = max(lim, total - 2.0 * Z_SPLIT_MM)
+    for p in range(pk_scal.shape[0]):
+        kp = KernelParams(pk_scal[p, 0], pk_scal[p, 1], pk_scal[p, 2], pk_scal[p, 3],
+                          pk_boxes[box_span[p, 0]:box_span[p, 1]], pk_discs[disc_span[p, 0]:disc_span[p, 1]])
+        if _penetration(pyr, offs, shapes, seg, h, floor, kp, stack_t) > floor:
+            return p
+    return 0
+
+
+@numba.njit(cache=True)
+def _deposit(pyr, offs, shapes, nx, seg, width, height, prev_dir, next_dir, h, column, face_seg, face_r):
     """Lay one bead into the pyramid's level 0 (and raise the levels above it); add its plastic to ``column``.
 
-    seg (1, 6) mm in the collision grid's frame; width, height, prev_dir, next_dir: the bead's (1,) / (1, 2).
-    column (3, ny * nx) at each node (mm): row 0 += the bead's cross-section thickness, row 1 += the part of its
-    slab [z_c - h, z_c] above the highest slab top so far, row 2 = that highest slab top.
+    seg (1, 6) mm in the collision grid's frame; width, height, prev_dir, next_dir: the bead's (1,) / (1, 2);
+    face_seg (w, 6): its fresh window's moves (its own first), whose faces of radius ``face_r`` squeeze its top.
+    column (3, ny * nx) at each node (mm): row 0 += the bead's cross-section thickness (the raw bead's: the plastic
+    a face squeezes stays in the column), row 1 += the part of its slab [z_c - h, z_c] above the highest slab top
+    so far, row 2 = that highest slab top.
     """
     ny = shapes[0, 0]
     x0, y0, z0, x1, y1, z1 = seg[0, 0], seg[0, 1], seg[0, 2], seg[0, 3], seg[0, 4], seg[0, 5]
@@ -149,10 +186,18 @@ def _deposit(pyr, offs, shapes, nx, seg, width, height, prev_dir, next_dir, h, c
     owner = np.full(local.shape, -1, np.int64)
     touched = np.zeros(1, np.bool_)
     shifted = seg.copy()
+    faces = face_seg.copy()
     for c in (0, 3):
         shifted[0, c] -= j0 * h
         shifted[0, c + 1] -= i0 * h
-    rasterise_segments(shifted, width, height, prev_dir, next_dir, h, local, owner, touched, 0)
+        faces[:, c] -= j0 * h
+        faces[:, c + 1] -= i0 * h
+    window = np.full(1, faces.shape[0], np.int64)
+    rasterise_segments(shifted, width, height, prev_dir, next_dir, h, local, owner, touched, 0, faces, window, face_r)
+    raw = local
+    if face_r > 0.0:
+        raw = np.full(local.shape, -np.inf)
+        rasterise_segments(shifted, width, height, prev_dir, next_dir, h, raw, owner, touched, 0, faces, window, 0.0)
     dx = x1 - x0
     dy = y1 - y0
     l2 = dx * dx + dy * dy
@@ -166,7 +211,7 @@ def _deposit(pyr, offs, shapes, nx, seg, width, height, prev_dir, next_dir, h, c
             t = min(max(((j * h - x0) * dx + (i * h - y0) * dy) / l2, 0.0), 1.0)
             zc = z0 + t * (z1 - z0)
             k = i * nx + j
-            column[0, k] += max(hb - 2.0 * (zc - top), 0.0)
+            column[0, k] += max(hb - 2.0 * (zc - raw[li, lj]), 0.0)
             column[1, k] += min(max(zc - max(column[2, k], zc - hb), 0.0), hb)
             column[2, k] = max(column[2, k], zc)
             if top > pyr[0, k]:
@@ -179,18 +224,34 @@ def _deposit(pyr, offs, shapes, nx, seg, width, height, prev_dir, next_dir, h, c
 
 
 @numba.njit(cache=True)
-def _check(seg, kind, thr, bead_of, bseg, bwidth, bheight, bprev, bnext, h, nx, pyr, offs, shapes, kp, column, pen):
-    """Check each move against the pyramid, then lay its bead (if any): moves in file order."""
+def _release(until, state, release, n_window, bseg, bwidth, bheight, bprev, bnext, face_r, h, nx, pyr, offs, shapes,
+             column):
+    """Lay, in order, every bead not laid yet (``state[0]``, the next one) whose release move is at most ``until``."""
+    b = state[0]
+    while b < release.shape[0] and release[b] <= until:
+        _deposit(pyr, offs, shapes, nx, bseg[b:b + 1], bwidth[b:b + 1], bheight[b:b + 1], bprev[b:b + 1],
+                 bnext[b:b + 1], h, column, bseg[b:b + n_window[b]], face_r)
+        b += 1
+    state[0] = b
+
+
+@numba.njit(cache=True)
+def _check(seg, kind, thr, lim, first, state, release, n_window, bseg, bwidth, bheight, bprev, bnext, face_r, h, nx,
+           pyr, offs, shapes, kp, column, parts, pen, part_of):
+    """Check each move (file index ``first`` + k) against the pyramid after laying every bead released before it
+    (``state[0]``: the next bead to lay); name the deepest head part of each move over its limit ``lim``."""
     stack_t = np.empty((2, 256), np.float64)
+    pk_scal, pk_boxes, pk_discs, box_span, disc_span = parts
     for k in range(seg.shape[0]):
+        _release(first + k, state, release, n_window, bseg, bwidth, bheight, bprev, bnext, face_r, h, nx, pyr, offs,
+                 shapes, column)
         if kind[k] == _STILL:
             pen[k] = thr[k]
             continue
         pen[k] = _penetration(pyr, offs, shapes, seg[k], h, thr[k], kp, stack_t)
-        b = bead_of[k]
-        if b >= 0:
-            _deposit(pyr, offs, shapes, nx, bseg[b:b + 1], bwidth[b:b + 1], bheight[b:b + 1], bprev[b:b + 1],
-                     bnext[b:b + 1], h, column)
+        if pen[k] > lim[k]:
+            part_of[k] = _blame(pyr, offs, shapes, seg[k], h, lim[k], pen[k], pk_scal, pk_boxes, pk_discs, box_span,
+                                disc_span, stack_t)
 
 
 def _collision_grid(beads: Beads, spacing_mm: float):
@@ -237,8 +298,11 @@ def check_collisions(moves: Moves, beads: Beads, design_shape, spacing_mm: float
     Report keys: ``collisions`` (moves into the material beyond their allowance, module docstring),
     ``extruding_collisions``, ``travel_collisions`` (travels and vertical moves), ``travels_within_clearance``
     (travels closer than the clearance that do not collide), ``contact_mm``, ``worst`` (``line``, ``move``,
-    ``penetration_mm``, ``kind``, ``threshold_mm``: the deepest collision, None when clean), ``tol_mm``,
-    ``clearance_mm``, ``nozzle``, and ``overfill``
+    ``penetration_mm``, ``kind``, ``threshold_mm``, ``part``: the deepest collision and the head part that presses
+    deepest in it, None when clean), ``by_part`` (colliding moves by the part that presses deepest, every part of
+    the head), ``face`` (``diameter_mm``: the tip face's; ``fresh_window_mm``: the path past a bead within which it
+    is fresh; ``fresh_length``: how that path is measured), ``tol_mm``, ``clearance_mm``, ``nozzle``, and
+    ``overfill``
     (``threshold_mm``: the excess per area over which a node over-fills, ``area_share``: share of the covered
     part that does, ``excess_mm3``: excess per area summed over the covered part times the cell area,
     ``worst_excess_mm``, ``worst_at_mm`` (x, y from grid node (0, 0)) and ``worst_line``: the top move there).
@@ -255,27 +319,34 @@ def check_collisions(moves: Moves, beads: Beads, design_shape, spacing_mm: float
     kind[moves.extruding] = _EXTRUDE
     thr = np.where(kind == _TRAVEL, -params.clearance_mm, params.tol_mm)
     thr[kind == _STILL] = np.inf
-    bead_of = np.full(n, -1, np.int64)
-    bead_of[beads.move] = np.arange(beads.move.size)
+    lim = np.where(kind == _TRAVEL, 0.0, thr) + CONTACT_MM
+    face = fresh_windows(beads.move, beads.start_mm, beads.end_mm, n, nozzle.tip_diameter_mm)
     bseg = np.ascontiguousarray(np.concatenate([beads.start_mm - origin, beads.end_mm - origin], axis=1))
     offs, shapes, size = pyramid_layout(ny, nx)
     pyr = np.full((1, size), -np.inf)
     column = np.zeros((3, ny * nx))
     column[2] = -np.inf
     pen = np.empty(n)
+    part_of = np.full(n, -1, np.int64)
     bar = None
     if progress and n > _CHUNK:
         from tqdm import tqdm
 
         bar = tqdm(total=n, desc="checking collisions", unit="move", unit_scale=True, leave=False)
-    args = (bseg, np.ascontiguousarray(beads.width_mm), np.ascontiguousarray(beads.height_mm),
-            np.ascontiguousarray(beads.prev_dir), np.ascontiguousarray(beads.next_dir), spacing_mm, nx, pyr, offs,
-            shapes, kernel_params(nozzle, spacing_mm), column)
+    state = np.zeros(1, np.int64)
+    beads_args = (face.release, face.n_window, bseg, np.ascontiguousarray(beads.width_mm),
+                  np.ascontiguousarray(beads.height_mm), np.ascontiguousarray(beads.prev_dir),
+                  np.ascontiguousarray(beads.next_dir), face.radius_mm, spacing_mm, nx, pyr, offs, shapes)
+    pk = part_kernels(nozzle, spacing_mm)
+    parts = (pk.scalars, pk.boxes, pk.discs, pk.box_span, pk.disc_span)
+    kp = kernel_params(nozzle, spacing_mm)
     for a in range(0, n, _CHUNK):
         b = min(a + _CHUNK, n)
-        _check(seg[a:b], kind[a:b], thr[a:b], bead_of[a:b], *args, pen[a:b])
+        _check(seg[a:b], kind[a:b], thr[a:b], lim[a:b], a, state, *beads_args, kp, column, parts, pen[a:b],
+               part_of[a:b])
         if bar is not None:
             bar.update(b - a)
+    _release(n, state, *beads_args, column)
     if bar is not None:
         bar.close()
     window = (design_shape, i_off, j_off)
@@ -286,14 +357,17 @@ def check_collisions(moves: Moves, beads: Beads, design_shape, spacing_mm: float
     covered = room > 0 if mask is None else (room > 0) & mask
     over = covered & (share > params.overfill_share)
     travel = kind == _TRAVEL
-    hit = pen > np.where(travel, 0.0, thr) + CONTACT_MM
+    hit = pen > lim
     report = {
         "collisions": int(hit.sum()),
         "extruding_collisions": int((hit & (kind == _EXTRUDE)).sum()),
         "travel_collisions": int((hit & (kind != _EXTRUDE)).sum()),
         "travels_within_clearance": int((travel & (pen > thr) & ~hit).sum()),
         "contact_mm": CONTACT_MM,
-        "worst": _worst(moves, pen, thr, kind, hit),
+        "worst": _worst(moves, pen, thr, kind, hit, part_of, pk.names),
+        "by_part": {name: int(np.count_nonzero(hit & (part_of == k))) for k, name in enumerate(pk.names)},
+        "face": {"diameter_mm": nozzle.tip_diameter_mm, "fresh_window_mm": face.window_mm,
+                 "fresh_length": "xy path length along the run"},
         "tol_mm": params.tol_mm,
         "clearance_mm": params.clearance_mm,
         "nozzle": nozzle.to_dict(),
@@ -332,12 +406,12 @@ def _on_design(grid, design_shape, i_off, j_off, fill):
 _KIND_NAMES = {_TRAVEL: "travel", _EXTRUDE: "extruding", _VERTICAL: "vertical"}
 
 
-def _worst(moves, pen, thr, kind, hit):
+def _worst(moves, pen, thr, kind, hit, part_of, names):
     if not hit.any():
         return None
     k = int(np.argmax(np.where(hit, pen, -np.inf)))
     return {"line": int(moves.line[k]), "move": k, "penetration_mm": float(pen[k]), "kind": _KIND_NAMES[int(kind[k])],
-            "threshold_mm": float(thr[k])}
+            "threshold_mm": float(thr[k]), "part": names[part_of[k]]}
 
 
 def _overfill_report(excess, share, over, covered, spacing_mm, threshold, owner, moves):

@@ -9,7 +9,9 @@ Deposition model (one rule for every slicer's G-code):
 * the bead's height comes from the filament it holds: area = filament volume / 3-D segment length,
   inverted through :func:`nozzlepath.deposit.bead.bead_height_mm` at the bead's width (a bead that would be
   taller than wide is capped at h = w and counted as ``overfull_moves``), unless a height is given;
-* H at a grid node is the highest bead top over it; nodes no bead reaches are uncovered (NaN).
+* while fresh, each bead is squeezed under the nozzle's flat tip face (:mod:`nozzlepath.deposit.face`: the
+  faces of the moves of the same run within the face's diameter of path after it; nothing with a point tip);
+* H at a grid node is the highest (squeezed) bead top over it; nodes no bead reaches are uncovered (NaN).
 
 Rasterisation (:func:`nozzlepath.deposit.beads.rasterise`) is a numba loop over segments; ties keep the
 earlier move.
@@ -27,6 +29,7 @@ from ..checks import number, xy_pair
 from ..cspace.nozzle import Nozzle
 from ..deposit.bead import bead_height_mm, max_bead_area_mm2
 from ..deposit.beads import Beads, rasterise
+from ..deposit.face import continues_run, fresh_windows
 from ..errors import GCodeError, ParameterError
 from ..gcode.read import Moves
 from ..limits import HEIGHT_MM, LENGTH_MM, POSITION_MM, WIDTH_MM
@@ -120,7 +123,7 @@ def _joints(idx, start, end):
     """Unit XY directions of the neighbouring bead at each joint of a continuous run, (0, 0) at free ends."""
     d = end[:, :2] - start[:, :2]
     unit = d / np.linalg.norm(d, axis=1, keepdims=True)
-    joined = (np.diff(idx) == 1) & np.all(start[1:, :2] == end[:-1, :2], axis=1)
+    joined = continues_run(idx, start, end)
     prev_dir = np.zeros_like(unit)
     next_dir = np.zeros_like(unit)
     prev_dir[1:][joined] = unit[:-1][joined]
@@ -226,7 +229,8 @@ def simulate(moves: Moves, zmap: ZMap, params: SimulationParams | None = None, *
         The design surface S; H is computed on its grid.
     params : SimulationParams, optional
     nozzle : Nozzle, optional
-        The nozzle whose envelope the collision check uses (default: ``Nozzle()``).
+        The nozzle whose envelope the collision check uses and whose tip face squeezes the fresh beads (default:
+        ``Nozzle()``, a point tip).
     collision : CollisionParams, optional
         Tolerance, travel clearance and over-fill share of the check.
     progress : bool
@@ -241,7 +245,9 @@ def simulate(moves: Moves, zmap: ZMap, params: SimulationParams | None = None, *
     if not moves.extruding.any():
         raise GCodeError(f"{moves.source}: no move lays a bead (no E increase along an X/Y move): nothing to simulate")
     beads = beads_from_moves(moves, params)
-    height, bead_owner, touched = rasterise(beads, zmap, progress=progress)
+    nozzle = nozzle or Nozzle()
+    face = fresh_windows(beads.move, beads.start_mm, beads.end_mm, len(moves), nozzle.tip_diameter_mm)
+    height, bead_owner, touched = rasterise(beads, zmap, face=face, progress=progress)
     owner = np.where(bead_owner >= 0, beads.move[np.maximum(bead_owner, 0)], -1)
     mask = zmap.mask
     error = np.where(mask, height - zmap.z, np.nan)
@@ -285,7 +291,7 @@ def simulate(moves: Moves, zmap: ZMap, params: SimulationParams | None = None, *
             "filament_diameter_mm": params.filament_diameter_mm,
         },
     }
-    checked = check_collisions(moves, beads, zmap.shape, zmap.spacing_mm, shift_mm(params), nozzle or Nozzle(),
+    checked = check_collisions(moves, beads, zmap.shape, zmap.spacing_mm, shift_mm(params), nozzle,
                                collision, mask=mask, owner=owner, progress=progress)
     report["collisions"] = checked.report
     return SimulationResult(height, error, owner, interior, report, checked)

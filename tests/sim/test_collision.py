@@ -6,18 +6,23 @@ import os
 
 import numpy as np
 import pytest
+from face_reference import brute_release, brute_tops
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from nozzlepath.cli import main
 from nozzlepath.cspace.nozzle import Nozzle
+from nozzlepath.cspace.parts import Part
 from nozzlepath.cspace.pyramid import envelope_height
+from nozzlepath.cspace.toolhead import head_dict
 from nozzlepath.deposit.bead import bead_profile_mm, edge_drop_mm
 from nozzlepath.errors import ParameterError
+from nozzlepath.gcode.printer import builtin_printer
 from nozzlepath.gcode.read import parse_gcode, read_gcode
 from nozzlepath.sim.collision import CollisionParams, excess_per_area_mm
 from nozzlepath.sim.defaults import CONTACT_MM
-from nozzlepath.sim.simulate import SimulationParams, beads_from_moves, rasterise, simulate
+from nozzlepath.sim.head_parts import part_kernels
+from nozzlepath.sim.simulate import SimulationParams, beads_from_moves, simulate
 from nozzlepath.surface.zmap import ZMap
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "data")
@@ -121,6 +126,8 @@ def test_a_heater_block_is_checked_too():
     moves = w.moves()
     k = int(np.flatnonzero(moves.line == along)[0])
     np.testing.assert_allclose(result.collision.penetration_mm[[k - 1, k]], 3.0 - 0.5 - 2.0, atol=1e-9)
+    assert r["worst"]["part"] == "heater block" and r["by_part"]["heater block"] == 2
+    assert sum(r["by_part"].values()) == r["collisions"]
     assert run(w, n=201).report["collisions"]["collisions"] == 0  # without the block
 
 
@@ -160,14 +167,14 @@ def test_a_vertical_plunge_into_the_part_is_flagged_and_a_lift_is_not():
 # ---------------------------------------------------------------- brute force
 
 
-def brute_penetration(moves, beads, nozzle, zm, k, samples=801):
-    """max over t and nodes of D(p) - z(t) - T(p - q(t)), D from the beads of moves before k."""
-    before = beads.move < k
-    sub = type(beads)(*(getattr(beads, f)[before] if isinstance(getattr(beads, f), np.ndarray) else getattr(beads, f)
-                        for f in beads.__dataclass_fields__))
+def brute_penetration(moves, laid, nozzle, zm, k, samples=801):
+    """max over t and nodes of D(p) - z(t) - T(p - q(t)), D the beads released before move k, each squeezed by the
+    tip face while fresh; ``laid`` = (release, tops) of :func:`laid_tops`."""
+    release, tops = laid
+    before = release <= k
     if not before.any():
         return -np.inf
-    top, _, _ = rasterise(sub, zm)
+    top = np.nanmax(np.where(np.isnan(tops[before]), -np.inf, tops[before]), axis=0)
     i, j = np.nonzero(np.isfinite(top))
     px, py, pz = j * zm.spacing_mm, i * zm.spacing_mm, top[i, j]
     a, b = moves.start_mm[k], moves.end_mm[k]
@@ -176,6 +183,12 @@ def brute_penetration(moves, beads, nozzle, zm, k, samples=801):
         q = a + t * (b - a)
         best = max(best, float(np.max(pz - q[2] - envelope_height(nozzle, px - q[0], py - q[1], zm.spacing_mm))))
     return best
+
+
+def laid_tops(moves, beads, nozzle, zm):
+    """Each bead's release move and squeezed top (dense samples of the faces: tests/face_reference.py)."""
+    release = brute_release(beads.move, beads.start_mm, beads.end_mm, len(moves), nozzle.tip_diameter_mm)
+    return release, brute_tops(beads, release, nozzle.tip_radius_mm, zm)[0]
 
 
 @settings(max_examples=8, deadline=None)
@@ -187,6 +200,8 @@ def test_penetration_matches_a_brute_force_over_nodes_and_dense_samples(seed, no
     w = Writer()
     for _ in range(14):
         a = (*rng.uniform(2.0, 4.0, 2), float(rng.uniform(0.2, 1.5)))
+        if w.pos is not None and rng.random() < 0.5:
+            a = w.pos  # the run goes on
         b = (*rng.uniform(2.0, 4.0, 2), float(rng.uniform(0.2, 1.5)))
         if rng.random() < 0.6:
             w.bead(a, b)
@@ -198,12 +213,14 @@ def test_penetration_matches_a_brute_force_over_nodes_and_dense_samples(seed, no
     result = simulate(moves, zm, SimulationParams(bead_width_mm=0.45), nozzle=nozzle)
     beads = beads_from_moves(moves, SimulationParams(bead_width_mm=0.45))
     pen, thr = result.collision.penetration_mm, result.collision.threshold_mm
+    laid = laid_tops(moves, beads, nozzle, zm)
     for k in range(len(moves)):
         if not np.isfinite(thr[k]):
             continue
-        ref = max(brute_penetration(moves, beads, nozzle, zm, k), thr[k])
+        ref = max(brute_penetration(moves, laid, nozzle, zm, k), thr[k])
         step = float(np.linalg.norm(moves.end_mm[k] - moves.start_mm[k])) / 800
-        assert pen[k] >= ref - 1e-9  # never misses what the samples see
+        assert pen[k] >= ref - 1e-9 - (2e-4 if nozzle.tip_diameter_mm > 0 else 0)  # never misses what they see
+
         # and is no more than the samples' gap allows (the envelope is Lipschitz with the cone's slope, the
         # tip's height moves with the step) plus the split tolerance, except at jumps where a node enters the rim
         slack = (nozzle.cone_slope + 1.0) * step + 2e-4
@@ -366,3 +383,72 @@ def test_an_extruding_move_collides_beyond_tol_plus_the_contact_threshold():
         w.bead((2.0, 2.0, 0.3), (8.0, 2.0, 0.3))
         w.bead((8.0, 2.1, 0.3 - depth), (2.0, 2.1, 0.3 - depth))
         assert run(w).report["collisions"]["extruding_collisions"] == int(collides), depth
+
+
+# ---------------------------------------------------------------- the tip face as it prints
+
+FACE = Nozzle(tip_diameter_mm=1.0, half_angle_deg=45.0)
+
+
+def u_turn(lift):
+    """A run 1 mm along x at z 0.2, a step 0.4 mm across and down to 0.15, and back along x: the face of the way
+    back covers the first leg's bead. With ``lift``, a lift and a descent end the run before the way back."""
+    w = Writer()
+    w.bead((2.0, 5.0, 0.2), (3.0, 5.0, 0.2))
+    w.bead((3.0, 5.0, 0.2), (3.0, 5.4, 0.15))
+    if lift:
+        w.go((3.0, 5.4, 1.0))
+    back = w.bead((3.0, 5.4, 0.15), (2.0, 5.4, 0.15))
+    return w, back
+
+
+def test_a_fresh_bead_under_the_face_is_ironed_not_hit():
+    w, _ = u_turn(lift=False)
+    result = run(w, nozzle=FACE)
+    assert result.report["collisions"]["collisions"] == 0
+    assert result.report["collisions"]["face"] == {"diameter_mm": 1.0, "fresh_window_mm": 1.0,
+                                                   "fresh_length": "xy path length along the run"}
+    # the first leg's nodes within the face's radius of the way back are ironed down to it
+    top = result.height_mm
+    assert top[50, 25] == pytest.approx(0.15, abs=1e-9)  # (2.5, 5.0): 0.4 from the way back
+    h = float(beads_from_moves(w.moves(), SimulationParams(bead_width_mm=0.45)).height_mm[0])
+    # (2.2, 4.8), on the bead's rounded side: 0.6 from the way back, 0.82 from the step: as laid
+    assert top[48, 22] == pytest.approx(0.2 - edge_drop_mm(0.2, 0.45, h), abs=1e-9)
+    assert run(w).report["collisions"]["collisions"] == 0  # the point tip never reaches it
+
+
+def test_a_face_pressing_into_an_older_runs_bead_collides_and_names_the_tip_face():
+    w, back = u_turn(lift=True)
+    r = run(w, nozzle=FACE).report["collisions"]
+    assert r["extruding_collisions"] == 1 and r["worst"]["part"] == "tip face"
+    assert r["worst"]["penetration_mm"] == pytest.approx(0.05, abs=1e-9)  # the cooled leg's 0.2 over the face's 0.15
+    assert r["by_part"]["tip face"] == r["collisions"] and r["by_part"]["cone"] == 0
+    assert run(w).report["collisions"]["collisions"] == 0  # the point tip's cone stays 0.48 mm above it
+
+
+def test_a_cone_and_a_named_duct_are_named():
+    w = Writer()
+    post(w, top=1.0)
+    w.go((5.2, 6.0, 1.0))
+    w.go((5.2, 6.0, 0.5))  # 1 mm beside the post, 0.5 mm below its top: the cone (foot at 0.5 mm, 45 deg) is in it
+    r = run(w, nozzle=FACE).report["collisions"]
+    h = float(beads_from_moves(w.moves(), SimulationParams(bead_width_mm=0.45)).height_mm[-1])
+    # the top layer's nodes u off its centre line, 1 - u from the tip: under the cone's 1 - u - 0.5
+    expected = max(1.0 - edge_drop_mm(u, 0.45, h) - 0.5 - (1.0 - u - 0.5) for u in (0.0, 0.1, 0.2))
+    assert r["worst"]["part"] == "cone" and r["worst"]["penetration_mm"] == pytest.approx(expected, abs=1e-9)
+    duct = FACE.replace(parts=(Part("box", (2.0, 2.0), 0.2, (0.0, -2.0), name="fan duct"),))
+    w.go((5.2, 7.0, 1.0))
+    w.go((5.2, 7.0, 0.5))  # 2 mm beside it: out of the cone's reach, under the duct 0.2 mm up
+    r = run(w, nozzle=duct).report["collisions"]
+    # the duct, 0.2 mm up from 1 to 3 mm in front of the tip, is deeper in the post than the cone at 1 mm too
+    assert r["worst"]["part"] == "fan duct" and r["worst"]["penetration_mm"] == pytest.approx(0.3, abs=1e-9)
+    assert r["by_part"] == {"tip face": 0, "cone": 0, "fan duct": r["collisions"]} and r["collisions"] >= 2
+
+
+def test_part_kernels_name_every_part_of_a_real_head_as_its_report_does():
+    head = builtin_printer("ender3").toolhead
+    names = part_kernels(head, 0.1).names
+    assert set(names) <= {p["name"] for p in head_dict(head)["parts"]}
+    assert names[:2] == ("tip face", "cone") and len(names) == 2 + len(head.parts)
+    shoulder = Nozzle(body_diameter_mm=6.0, block_size_mm=(4.0, 4.0), block_height_mm=3.0)
+    assert part_kernels(shoulder, 0.1).names == ("tip face", "cone", "shoulder", "heater block")

@@ -2,7 +2,8 @@
 
 Shell j's runs ride the NL-surface of S_j, which clears everything at or below S_j. A bead's top is
 level at its tip's height across its width and around its free ends (the bead model of
-:mod:`nozzlepath.deposit.beads`), so a bead can stand above S_j: most of all the round cap of a run's
+:mod:`nozzlepath.deposit.beads`; a flat tip face squeezes it while fresh, :mod:`nozzlepath.deposit.face`, as
+the simulator does), so a bead can stand above S_j: most of all the round cap of a run's
 free end where the run goes downhill (above the slope by up to m w / 2 ahead of the end). A fall-line
 run that stops at the shell's fill boundary, cut at a slant, lays such a cap across its neighbour's line,
 and the neighbour, printed later on S_j's C-space alone, sinks into it (the shared dome: 5 moves,
@@ -34,6 +35,7 @@ from ...cspace.nozzle import Nozzle
 from ...cspace.pyramid import build_pyramids, kernel_params, search_points, update_pyramids
 from ...deposit.bead import bead_height_mm, max_bead_area_mm2
 from ...deposit.beads import Beads, rasterise, run_beads
+from ...deposit.face import fresh_windows
 from ...surface.zmap import ZMap
 from ..sampling import segment_samples
 from .runs import Run
@@ -168,7 +170,9 @@ def ride_laid(runs, surface: ZMap, nozzle: Nozzle, tol_mm: float, max_raise_mm: 
             run, n = _raise_run(run, pyr, kp, surface, sample, slack, 2.0 * nozzle.cone_slope, max_raise_mm)
             raised += n
         out.append(run)
-        top, _, _ = rasterise(laid_beads(run, surface.origin_mm, nozzle.filament_diameter_mm), surface)
+        beads = laid_beads(run, surface.origin_mm, nozzle.filament_diameter_mm)
+        face = fresh_windows(beads.move, beads.start_mm, beads.end_mm, beads.move.size, nozzle.tip_diameter_mm)
+        top, _, _ = rasterise(beads, surface, face=face)
         with np.errstate(invalid="ignore"):
             laid = np.fmax(laid, top)
             new = (laid > ground) & ~obstacles

@@ -152,6 +152,10 @@ def slice_part(zmap: ZMap, nozzle: Nozzle | None = None, params: SliceParams | N
         planar, conformal = regions.planar, regions.conformal
     n = stair.skin_layers if conformal.any() else 0
     face = nozzle.tip_diameter_mm > 0
+    # Every shell along the fall lines (descending with a face): with a flat face, the way it leaves the design; on a
+    # hybrid top, where the slopes are steep enough for the head to be kept off somewhere, level beads laid across
+    # them would stand in the way of their neighbours.
+    along = face or planar is not None
     floor = stair.floor_mm(zmap.z, tops, planar) if planar is not None else None
     nls, shell_plans, spacing = {}, {}, {}
     cap = float(extrusion_spacing_mm(lp.width_mm, stair.skin_mm))
@@ -172,7 +176,7 @@ def slice_part(zmap: ZMap, nozzle: Nozzle | None = None, params: SliceParams | N
                         pick_schedule_mm=pick_schedule(zmap, angle, lp.width_mm, lp.perimeters, cap),
                         allow_unprintable=True, clearance_mm=params.z_hop_mm,
                         reach_tol_mm=params.reach_tol_mm, perimeters=False)
-        if _fall_line(params, j, n, face):
+        if _fall_line(params, j, n, along):
             # Streamlines at most w - h apart (the beads' flat tops overlap): that gap is the strip each fills.
             # A flat tip face prints them downhill, the way it leaves the design.
             tp = plan_top(nls[j], dataclasses.replace(pp, pattern="fall-line", pick_schedule_mm=None,
@@ -209,7 +213,7 @@ def slice_part(zmap: ZMap, nozzle: Nozzle | None = None, params: SliceParams | N
         runs = shell_runs(shell_plans[j], rings, nls[j], rule, fill, width_mm=lp.width_mm, tol_mm=params.tol_mm,
                           spacing_mm=spacing[j], feature=feature, start_xy=pos)
         clamped += _count_clamped(runs, rule, stair)
-        fall = _fall_line(params, j, n, face)
+        fall = _fall_line(params, j, n, along)
         tol = params.top_tol_mm if fall and j == n else params.tol_mm
         if fall:  # streamline ends side by side at the fill boundary: one run, no travel, no free ends
             runs = link_runs(runs, nls[j], rule, fill, tol_mm=tol, max_link_mm=lp.width_mm)
@@ -232,10 +236,10 @@ def slice_part(zmap: ZMap, nozzle: Nozzle | None = None, params: SliceParams | N
                       params=params, passes=_passes(join.runs, nozzle), regions=regions)
 
 
-def _fall_line(params: SliceParams, shell: int, n_shells: int, face: bool) -> bool:
-    """Shell ``shell`` is printed along the fall lines: the top one with the fall-line pattern, and with a flat tip
-    face every shell (descending, each leaves what the next one lies on)."""
-    return params.top_pattern == "fall-line" and (shell == n_shells or face)
+def _fall_line(params: SliceParams, shell: int, n_shells: int, every: bool) -> bool:
+    """Shell ``shell`` is printed along the fall lines: the top one with the fall-line pattern, and every shell where
+    ``every`` (a flat tip face, a hybrid top)."""
+    return params.top_pattern == "fall-line" and (shell == n_shells or every)
 
 
 

@@ -121,7 +121,8 @@ def _raise_run(run: Run, pyr, kp, zmap: ZMap, sample_mm: float, slack_mm: float,
                 run.shell), int(over.sum()))
 
 
-def ride_laid(runs, surface: ZMap, nozzle: Nozzle, tol_mm: float, max_raise_mm: float) -> tuple[list[Run], int]:
+def ride_laid(runs, surface: ZMap, nozzle: Nozzle, tol_mm: float, max_raise_mm: float, *,
+              ground_mm: np.ndarray | None = None) -> tuple[list[Run], int]:
     """One shell's ``runs`` (print order), each raised over the beads of those before it (module docstring).
 
     Parameters
@@ -138,6 +139,11 @@ def ride_laid(runs, surface: ZMap, nozzle: Nozzle, tol_mm: float, max_raise_mm: 
         Most a tip is raised (mm): the shell's beads stay this close to S_j, under the next shell's surface
         (the slicer passes half a shell height). A segment that would need more (slopes steeper than the cone
         reaches, where level bead tops stand far above S_j) is left as planned, and the self-check reports it.
+    ground_mm : (ny, nx) float, optional
+        Laid beads at or below this height are no obstacle (default S_j). With a flat tip face the slicer passes
+        what the face leaves of S_j (:func:`nozzlepath.cspace.reach.left_surface`): the face riding S_j's
+        C-space presses nothing below it, and the squeezed beads of a descending run lie on it, within the
+        grid's sampling of the face's disc; what this leaves to the cone is the self-check's to find.
 
     Returns
     -------
@@ -148,7 +154,7 @@ def ride_laid(runs, surface: ZMap, nozzle: Nozzle, tol_mm: float, max_raise_mm: 
     slack = RAISE_SHARE * tol_mm
     sample = min(0.25 * h, slack / nozzle.cone_slope)
     reach = nozzle.reach_radius_mm
-    ground = np.where(surface.mask, surface.z, np.inf)
+    ground = np.where(surface.mask, surface.z if ground_mm is None else np.fmax(surface.z, ground_mm), np.inf)
     laid = np.full(surface.shape, -np.inf)
     obstacles = np.zeros(surface.shape, bool)
     kp = kernel_params(nozzle, h)

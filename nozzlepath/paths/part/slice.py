@@ -218,7 +218,8 @@ def slice_part(zmap: ZMap, nozzle: Nozzle | None = None, params: SliceParams | N
         if fall:  # streamline ends side by side at the fill boundary: one run, no travel, no free ends
             runs = link_runs(runs, nls[j], rule, fill, tol_mm=tol, max_link_mm=lp.width_mm)
         # Each run against its own shell's beads laid before it where they stand above S_j (a downhill end's cap).
-        runs, n_raised = ride_laid(runs, nls[j].zmap, nozzle, tol, max_raise_mm=0.5 * stair.skin_mm)
+        runs, n_raised = ride_laid(runs, nls[j].zmap, nozzle, tol, max_raise_mm=0.5 * stair.skin_mm,
+                                   ground_mm=left_surface(nls[j]) if face else None)
         raised += n_raised
         join.add_shell(runs, nls[j])
         if join.runs:

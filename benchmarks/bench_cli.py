@@ -5,7 +5,11 @@ that loads the numba caches; the table gives the median wall time and the median
 the process. References in the same run: a bare interpreter, ``import numba`` alone, and every verb's
 parser built at once (what ``--help`` did before the verbs were imported on demand).
 
-    python benchmarks/bench_cli.py [--repeat 5]
+The main job's first run after install: ``nozzlepath slice examples/dome.stl`` with an empty numba cache (a fresh
+``NUMBA_CACHE_DIR``: every kernel compiles, as on a fresh install; ``--cold-repeat`` runs, each with its own empty
+cache) beside the same command once that cache is filled (warm: the kernels load from it).
+
+    python benchmarks/bench_cli.py [--repeat 5] [--cold-repeat 1] [--skip-cold]
 """
 
 from __future__ import annotations
@@ -23,13 +27,15 @@ from _machine import print_machine
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DOME = os.path.join(ROOT, "examples", "dome.npy")
+STL = os.path.join(ROOT, "examples", "dome.stl")
 
 
-def run_once(cmd, codes) -> tuple[float, float]:
-    """(wall s, CPU s) of one process running ``cmd``; raises if its exit code is not in ``codes``."""
+def run_once(cmd, codes, env=None) -> tuple[float, float]:
+    """(wall s, CPU s) of one process running ``cmd`` (in ``env``, default ours); raises if its exit code is not
+    in ``codes``."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    out = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    out = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=env)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if out.returncode not in codes:
@@ -40,6 +46,8 @@ def run_once(cmd, codes) -> tuple[float, float]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5, help="timed runs per command (median reported)")
+    ap.add_argument("--cold-repeat", type=int, default=1, help="cold slices of the STL, each on an empty cache")
+    ap.add_argument("--skip-cold", action="store_true", help="leave out the cold and warm slice of the STL")
     args = ap.parse_args(argv)
     print_machine()
     py = [sys.executable]
@@ -64,6 +72,20 @@ def main(argv=None) -> int:
             run_once(cmd, codes)  # untimed: numba caches loaded (written if stale)
             walls, cpus = zip(*(run_once(cmd, codes) for _ in range(args.repeat)), strict=True)
             print(f"{label:44} {statistics.median(walls):7.3f} {statistics.median(cpus):7.3f}")
+        if not args.skip_cold:
+            slice_stl = cli + ["slice", STL, "-o", os.path.join(tmp, "dome.gcode"), "--quiet"]
+            cold, cache = [], ""
+            for k in range(args.cold_repeat):
+                cache = os.path.join(tmp, f"numba-cache-{k}")
+                cold.append(run_once(slice_stl, (0,), env=dict(os.environ, NUMBA_CACHE_DIR=cache)))
+            warm = [run_once(slice_stl, (0,), env=dict(os.environ, NUMBA_CACHE_DIR=cache)) for _ in range(args.repeat)]
+            for label, runs in (("slice dome.stl, cold (empty numba cache)", cold),
+                                ("slice dome.stl, warm (cache filled)", warm)):
+                walls, cpus = zip(*runs, strict=True)
+                print(f"{label:44} {statistics.median(walls):7.3f} {statistics.median(cpus):7.3f}"
+                      f"   ({len(runs)} run{'s' if len(runs) > 1 else ''})")
+            print(f"cold / warm: {statistics.median(c[0] for c in cold) / statistics.median(w[0] for w in warm):.2f}x "
+                  f"wall, {statistics.median(c[1] for c in cold) / statistics.median(w[1] for w in warm):.2f}x CPU")
     return 0
 
 

@@ -68,18 +68,29 @@ def fresh_log_folder(base: str, algo: str, seed: int, now: time.struct_time) -> 
     return folder
 
 
-class TqdmCallback(BaseCallback):
-    """A tqdm progress bar over the environment steps (stderr; off when not a TTY or with --quiet)."""
+class ProgressCallback(BaseCallback):
+    """Progress over the environment steps: a tqdm bar on stderr when it is a terminal, else one line on stdout
+    every ``line_every`` steps (steps done, share, elapsed time, steps/s), so a log or CI shows the run moving."""
 
-    def __init__(self, disable: bool):
+    def __init__(self, *, bar: bool, line_every: int):
         super().__init__()
-        self.disable = disable
+        self.bar_on, self.line_every = bar, line_every
 
     def _on_training_start(self) -> None:
-        self.bar = tqdm(total=self.locals["total_timesteps"], unit="step", disable=self.disable, file=sys.stderr)
+        self.total = self.locals["total_timesteps"]
+        self.done, self.next_line, self.t0 = 0, self.line_every, time.perf_counter()
+        self.bar = tqdm(total=self.total, unit="step", disable=not self.bar_on, file=sys.stderr)
 
     def _on_step(self) -> bool:
-        self.bar.update(self.training_env.num_envs)
+        n = self.training_env.num_envs
+        self.done += n
+        self.bar.update(n)
+        if not self.bar_on and self.line_every and self.done >= self.next_line:
+            while self.next_line <= self.done:
+                self.next_line += self.line_every
+            elapsed = time.perf_counter() - self.t0
+            print(f"step {self.done}/{self.total} ({100 * self.done / self.total:.0f} %), {elapsed:.0f} s, "
+                  f"{self.done / max(elapsed, 1e-9):.0f} steps/s", flush=True)
         return True
 
     def _on_training_end(self) -> None:
@@ -101,7 +112,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--eval-episodes", type=int, default=3, help="episodes per evaluation")
     p.add_argument("--torch-threads", type=int, default=1, help="torch CPU threads (the machine is shared)")
     p.add_argument("--no-tensorboard", action="store_true", help="do not write TensorBoard logs")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or progress lines")
+    p.add_argument("--progress-every", type=int, default=None, metavar="STEPS",
+                   help="when stderr is not a terminal, print a progress line every STEPS steps "
+                   "(default: a tenth of --n-timesteps; 0: none)")
     return p
 
 
@@ -162,6 +176,8 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     if args.n_timesteps < 1 or args.n_envs < 1 or args.eval_freq < 1 or args.eval_episodes < 1:
         raise SystemExit("--n-timesteps, --n-envs, --eval-freq and --eval-episodes must be >= 1")
+    if args.progress_every is not None and args.progress_every < 0:
+        raise SystemExit("--progress-every must be >= 0")
     config_path = args.config or os.path.join(HERE, "configs", f"{args.algo}.yaml")
     cfg = load_config(config_path)
     env_id = args.env_id or cfg.get("env_id") or DEFAULT_ENV_ID[args.algo]
@@ -212,9 +228,10 @@ def main(argv=None) -> int:
     )
     # The evaluation env is a DummyVecEnv also when training runs in subprocesses; SB3 warns about that.
     warnings.filterwarnings("ignore", message="Training and eval env are not of the same type")
-    quiet = args.quiet or not sys.stderr.isatty()
+    every = max(1, args.n_timesteps // 10) if args.progress_every is None else args.progress_every
+    progress = ProgressCallback(bar=not args.quiet and sys.stderr.isatty(), line_every=0 if args.quiet else every)
     try:
-        model.learn(total_timesteps=args.n_timesteps, callback=CallbackList([TqdmCallback(quiet), evaluate]))
+        model.learn(total_timesteps=args.n_timesteps, callback=CallbackList([progress, evaluate]))
         buf = io.BytesIO()
         model.save(buf)
         # The run's files together, once it has finished: an interrupted run leaves none of them.

@@ -1,29 +1,28 @@
 """
-Slicing a small dome
-====================
+Slicing the shipped dome
+========================
 
-A spherical cap, 16 mm across and 3 mm high, made here as a Z-map on a coarse 0.25 mm grid, sliced into a
-whole part: planar layers for the body and three conformal shells on top whose top one follows the dome.
-The section through the middle shows every bead crossing it, from its bottom to its top.
+``examples/dome.stl`` is a spherical dome, 40 x 40 mm, as a closed mesh: what ``nozzlepath slice`` slices in the
+README's first command. Here its top is read as a Z-map on a coarse 0.5 mm grid (the command's default is 0.1 mm)
+and sliced into a whole part: planar layers for the body and three conformal shells on top whose top one follows
+the dome. The section through the middle shows every bead crossing it, from its bottom to its top.
 """
+
+from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
 
-from nozzlepath import ZMap
+import nozzlepath
+from nozzlepath import load_surface
 from nozzlepath.paths.part.slice import slice_part
 from nozzlepath.plot.slice import plot_slice
 
 # %%
-# The design surface: heights S(x, y) in mm on a square grid (row = y, column = x), NaN where there is no
-# material. A sphere of radius R cut at 3 mm above the bed, on a 20 x 20 mm plate 0.6 mm thick.
-h = 0.25
-x = np.arange(-10.0, 10.0 + h / 2, h)
-X, Y = np.meshgrid(x, x)
-R, height = 12.17, 3.0
-cap = np.sqrt(np.maximum(R**2 - X**2 - Y**2, 0.0)) - (R - height)
-z = np.maximum(cap, 0.6)
-zmap = ZMap(z, spacing_mm=h, origin_mm=(-10.0, -10.0))
+# The mesh's exact top envelope as heights S(x, y) in mm on a square grid (row = y, column = x), NaN where there
+# is no material. The STL lies in the checkout beside the package.
+stl = Path(nozzlepath.__file__).resolve().parents[1] / "examples" / "dome.stl"
+zmap = load_surface(stl, spacing_mm=0.5)
 print(zmap.shape, f"{np.nanmax(zmap.z):.2f} mm high")
 
 # %%

@@ -18,6 +18,8 @@ from ..memory import NL_SURFACE_BYTES_PER_NODE, require_memory
 from ..surface.load import load_surface
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_UNPRINTABLE, EXIT_COLLISION = 0, 2, 3, 4
+#: simulate: the G-code leaves most of the surface uncovered (the file and the surface do not line up).
+EXIT_MISMATCH = 4
 #: Exit status of a call stopped by Ctrl-C (SIGINT): 128 + 2, as a shell reports a process killed by it.
 EXIT_INTERRUPTED = 130
 
@@ -91,7 +93,9 @@ def add_feed_args(group, machine) -> None:
                        help=f"print feed rate of G1 moves (default {machine.feed_mm_min:g})")
     group.add_argument("--travel-feed", type=float, default=machine.travel_feed_mm_min, metavar="MM_MIN",
                        help=f"travel feed rate of G0 moves (default {machine.travel_feed_mm_min:g})")
-    group.add_argument("--offset", metavar="X,Y", help="G-code X,Y of grid node (0, 0) in mm (default 0,0)")
+    group.add_argument("--offset", metavar="X,Y", help="G-code X,Y of grid node (0, 0) in mm (default: the part "
+                       "centred on the printer's bed; 0,0 with --printer none); written into the file's placement "
+                       "comment, which simulate reads")
     group.add_argument("--z-offset", type=float, default=machine.z_offset_mm, metavar="MM",
                        help="added to every Z (default 0)")
 

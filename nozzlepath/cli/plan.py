@@ -212,7 +212,7 @@ def run(args) -> int:
                            "--plot": (args.plot, figure) if args.plot else None})
     r = report
     print(f"planned {r['n_passes']} passes on {r['n_lines']} raster lines, {r['n_points']} NL-points; "
-          f"extrude {r['extrude_length_mm']:.1f} mm, travel {r['travel_length_mm']:.1f} mm, "
+          f"extruded path {r['extrude_length_mm']:.1f} mm, travel {r['travel_length_mm']:.1f} mm, "
           f"E {r['e_total']:.3f} mm; max deviation {r['max_deviation_mm']:.4f} mm; "
           f"about {r['est_print_time_s']:.0f} s -> {args.output}")
     if not r["printable"]:

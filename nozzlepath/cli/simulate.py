@@ -6,10 +6,11 @@ import os
 import sys
 
 from ..checks import number
-from ..errors import ParameterError
+from ..errors import GCodeError, ParameterError
 from ..fileio import check_outputs, json_bytes, npy_bytes, png_bytes, write_outputs
 from ..sim.defaults import CONTACT_MM, DEFAULT_BEAD_WIDTH_MM, INTERIOR_MARGIN_MM, CollisionParams
 from .common import (
+    EXIT_MISMATCH,
     EXIT_OK,
     add_nozzle_args,
     add_surface_args,
@@ -23,6 +24,9 @@ from .common import (
 from .paths import require_suffix
 
 _C = CollisionParams()
+#: simulate warns and exits EXIT_MISMATCH when more than this share of the part's nodes is left uncovered, or of the
+#: extruding moves touches no grid node: a file sliced from the surface covers all of it but the edge's half bead.
+MISMATCH_SHARE = 0.5
 # SimulationParams field -> the flag that sets it.
 _FLAGS = {"offset_mm": "--offset", "z_offset_mm": "--z-offset", "bead_width_mm": "--bead-width",
           "bead_height_mm": "--bead-height", "interior_margin_mm": "--interior-margin"}
@@ -33,14 +37,20 @@ def add_parser(sub):
         "simulate",
         help="simulate a G-code print over a design surface: top surface H and its error against S",
         description="Lay a bead along every extruding move of GCODE (any slicer's), take the highest bead top "
-        "over each node of the design's grid, and measure H - S over the part and its interior.",
+        "over each node of the design's grid, and measure H - S over the part and its interior. Exit 0; "
+        f"{EXIT_MISMATCH} (with a warning, the report still written) when more than "
+        f"{100 * MISMATCH_SHARE:.0f} % of the part is left uncovered or of the extruding moves misses the grid: "
+        "the file and the surface do not line up (check --offset, --z-offset, --spacing) or the file prints another "
+        "part.",
     )
     p.add_argument("gcode", help="G-code file (mm, G0/G1/G2/G3, absolute or relative E)")
     add_surface_args(p, "--surface")
-    p.add_argument("--offset", default="0,0", metavar="X,Y",
-                   help="G-code X,Y of grid node (0,0), as for plan (default 0,0)")
-    p.add_argument("--z-offset", type=float, default=0.0, metavar="MM",
-                   help="G-code Z of design height 0 (plan adds it to every Z; default 0)")
+    p.add_argument("--offset", default=None, metavar="X,Y",
+                   help="G-code X,Y of grid node (0,0), as for plan (default: the file's '; nozzlepath placement:' "
+                   "comment, which plan and slice write, else 0,0)")
+    p.add_argument("--z-offset", type=float, default=None, metavar="MM",
+                   help="G-code Z of design height 0 (plan adds it to every Z; default: the file's placement "
+                   "comment, else 0)")
     p.add_argument("--bead-width", type=float, default=None, metavar="MM",
                    help=f"bead width for every move (default: the G-code's ;WIDTH: annotations, else "
                    f"{DEFAULT_BEAD_WIDTH_MM})")
@@ -68,7 +78,10 @@ def add_parser(sub):
 
 def _summary(report) -> str:
     mv, bead = report["moves"], report["bead"]
+    p = report["placement"]
     lines = [
+        f"placement: offset {_xy(p['offset_mm'])} mm ({p['offset_from']}), z-offset {p['z_offset_mm']:g} mm "
+        f"({p['z_offset_from']})",
         f"moves: {mv['total']} ({mv['extruding']} extruding, {mv['retractions']} retractions); "
         f"top surface formed by {mv['top_surface']} moves, {mv['top_surface_length_mm']:.1f} mm",
         f"bead: width {bead['width_mm']:.3f} mm ({bead['width_source']}), height {bead['height_mm']:.3f} mm "
@@ -106,16 +119,34 @@ def _summary(report) -> str:
     return "\n".join(lines)
 
 
-def run(args) -> int:
-    from ..gcode.read import read_gcode
-    from ..sim.simulate import SimulationParams, simulate
+def _placement(args, header) -> dict:
+    """Where the grid lies in the file (mm) and where each value came from: a flag wins over the file's
+    placement comment (``header``: ``((x, y), z)`` or None), which wins over 0."""
+    (hx, hy), hz = header if header is not None else ((None, None), None)
+    offset, offset_from = ((list(parse_xy(args.offset, "--offset")), "--offset") if args.offset is not None
+                           else ([hx, hy], "G-code header") if header is not None else ([0.0, 0.0], "default"))
+    z, z_from = ((args.z_offset, "--z-offset") if args.z_offset is not None
+                 else (hz, "G-code header") if header is not None else (0.0, "default"))
+    return {"offset_mm": offset, "z_offset_mm": z, "offset_from": offset_from, "z_offset_from": z_from}
 
-    offset = parse_xy(args.offset, "--offset")
+
+def _params(placement: dict, args, nozzle):
+    """SimulationParams at ``placement`` with the flags' bead and margin; ParameterError as SimulationParams has it."""
+    from ..sim.simulate import SimulationParams
+
+    return SimulationParams(offset_mm=tuple(placement["offset_mm"]), z_offset_mm=placement["z_offset_mm"],
+                            bead_width_mm=args.bead_width, bead_height_mm=args.bead_height,
+                            filament_diameter_mm=nozzle.filament_diameter_mm, interior_margin_mm=args.interior_margin)
+
+
+def run(args) -> int:
+    from ..gcode.placement import read_file_placement
+    from ..gcode.read import read_gcode
+    from ..sim.simulate import simulate
+
     nozzle = nozzle_from_args(args)
     try:
-        params = SimulationParams(offset_mm=offset, z_offset_mm=args.z_offset, bead_width_mm=args.bead_width,
-                                  bead_height_mm=args.bead_height, filament_diameter_mm=nozzle.filament_diameter_mm,
-                                  interior_margin_mm=args.interior_margin)
+        _params(_placement(args, None), args, nozzle)  # the flags, before any file is read
     except ParameterError as exc:
         raise naming_flag(exc, _FLAGS) from None
     collision = CollisionParams(tol_mm=number("--tol", args.tol, low=0.0, high=1000.0),
@@ -131,15 +162,17 @@ def run(args) -> int:
     zmap = surface_from_args(args)
     progress = not args.quiet and sys.stderr.isatty()
     moves = read_gcode(args.gcode, progress=progress)
+    placement = _placement(args, read_file_placement(args.gcode))
+    try:
+        params = _params(placement, args, nozzle)
+    except ParameterError as exc:  # the flags passed above: a value of the file's placement comment
+        raise GCodeError(f"{args.gcode}: its placement comment: {exc}") from None
     result = simulate(moves, zmap, params, nozzle=nozzle, collision=collision, progress=progress)
     from ..cspace.toolhead import head_dict
 
     report = dict(result.report, gcode=os.fspath(args.gcode), surface=os.fspath(args.surface),
-                  toolhead=head_dict(nozzle))
+                  toolhead=head_dict(nozzle), placement=placement)
     require_finite_report(report, "--z-offset, --offset, --spacing")
-    if report["part"]["rms_mm"] is None:
-        print("nozzlepath: warning: no bead covers the design's grid; check --offset (the G-code X,Y of grid "
-              "node (0,0)) and --spacing", file=sys.stderr)
     figure = None
     if args.plot:  # drawn before any file is written
         from ..plot.simulate import simulation_figure
@@ -149,4 +182,16 @@ def run(args) -> int:
                            "--heightmap": (args.heightmap, npy_bytes(result.height_mm)) if args.heightmap else None,
                            "--plot": (args.plot, figure) if args.plot else None})
     print(_summary(report))
+    uncovered, mv = report["part"]["uncovered_share"], report["moves"]
+    if (uncovered is not None and uncovered > MISMATCH_SHARE) or mv["outside_grid"] > MISMATCH_SHARE * mv["extruding"]:
+        print(f"nozzlepath: warning: {100 * (uncovered or 0):.1f} % of the part is left uncovered and "
+              f"{mv['outside_grid']} of {mv['extruding']} extruding moves touch no grid node: GCODE and --surface do "
+              f"not line up (offset {_xy(placement['offset_mm'])} from {placement['offset_from']}, z-offset "
+              f"{placement['z_offset_mm']:g} from {placement['z_offset_from']}; --offset is the G-code X,Y of grid "
+              f"node (0,0)), or --spacing differs from the slice's; exit {EXIT_MISMATCH}", file=sys.stderr)
+        return EXIT_MISMATCH
     return EXIT_OK
+
+
+def _xy(v) -> str:
+    return f"{v[0]:g},{v[1]:g}"

@@ -223,7 +223,8 @@ def slice_from_args(args, printer, params: SliceParams, machine: MachineParams) 
                           travel_feed_mm_min=machine.travel_feed_mm_min, retract_mm=machine.retract_mm,
                           retract_feed_mm_min=machine.retract_feed_mm_min,
                           retract_min_travel_mm=machine.retract_min_travel_mm)
-    report.update(travel_report(part.travels), printer=printer.name if printer else "none", toolhead=head_dict(nozzle))
+    report.update(travel_report(part.travels), printer=printer.name if printer else "none", toolhead=head_dict(nozzle),
+                  offset_mm=list(machine.offset_mm), z_offset_mm=machine.z_offset_mm)  # the file's placement comment
     if rendered.est_print_time_s is not None:
         report["est_print_time_s"] = rendered.est_print_time_s
     if part.regions is not None:
@@ -264,7 +265,8 @@ def run(args) -> int:
 
     print(f"head: {head_text(sliced.nozzle)}")
     print(f"sliced {r['layers']} planar layers and {r['shells']} shells: {r['runs']} runs, "
-          f"{r['moves']['total']} moves; extrude {r['extruded_length_mm']:.0f} mm, filament {r['filament_mm']:.0f} mm; "
+          f"{r['moves']['total']} moves; extruded path {r['extruded_length_mm']:.0f} mm, "
+          f"filament {r['filament_mm']:.0f} mm; "
           f"about {r['est_print_time_s'] / 60:.0f} min -> {args.output}")
     regions = r.get("top_regions")
     if regions and regions["planar_area_mm2"] > 0 and not params.allow_unprintable:

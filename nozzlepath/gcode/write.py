@@ -1,8 +1,10 @@
 """The one G-code writer: pure serialisation of a toolpath's typed runs (G0 travel, G1 extrude).
 
-Bare (``printer=None``, ``--printer none``): the machine header (the user's ``MachineParams.header``
-text, then the generic lines G21, G90, M82 or M83, G92 E0), the moves, and a footer (lift to the
-safe height, the user's footer text); nothing else, for splicing and experiments.
+Every file starts with its title (what it holds: a whole part's planar layers and non-planar shells, or a
+top alone) and the placement comment (:mod:`nozzlepath.gcode.placement`: where the design's grid lies, which
+``nozzlepath simulate`` reads). Bare (``printer=None``, ``--printer none``): then the machine header (the user's
+``MachineParams.header`` text, then the generic lines G21, G90, M82 or M83, G92 E0), the moves, and a footer
+(lift to the safe height, the user's footer text); nothing else, for splicing and experiments.
 
 With a :class:`~nozzlepath.gcode.printer.PrinterProfile`: a file a printer starts from cold, and
 that viewers and hosts read. In order: the estimated printing time (PrusaSlicer's comment), the
@@ -49,6 +51,7 @@ from ..paths.toolpath import MachineParams
 from ..tolerances import ZROUND_SLACK
 from .motion import axis_limited_feed_mm_min, estimate_gcode, format_dhms
 from .numbers import fixed_text, require_finite, round_decimals
+from .placement import placement_comment
 from .printer import PrinterProfile
 
 XYZ_DECIMALS = 3
@@ -245,9 +248,20 @@ def _n_points(toolpath) -> int:
     return sum(np.asarray(p.points).shape[0] for p in toolpath.passes)
 
 
+def header_lines(toolpath, m: MachineParams) -> list[str]:
+    """The file's first two lines: what it holds (a whole part's planar layers and non-planar shells, or a
+    non-planar top alone; runs and points) and the placement comment (:mod:`nozzlepath.gcode.placement`)."""
+    layers = {getattr(p, "layer", -1) for p in toolpath.passes} - {-1}
+    shells = {getattr(p, "shell", 1) for p in toolpath.passes if getattr(p, "layer", -1) == -1}
+    n_shells = f"{len(shells)} non-planar shell{'' if len(shells) == 1 else 's'}"
+    what = (f"whole part: {len(layers)} planar layers under {n_shells}" if layers
+            else "non-planar top layer" if len(shells) == 1 else n_shells)
+    return [f"; nozzlepath {__version__}: {what}, {len(toolpath.passes)} extruding runs, {_n_points(toolpath)} points",
+            placement_comment(m.offset_mm, m.z_offset_mm)]
+
+
 def _bare(toolpath, m: MachineParams) -> str:
-    out = [f"; nozzlepath {__version__}: non-planar XY-parallel toolpath, {len(toolpath.passes)} passes, "
-           f"{_n_points(toolpath)} NL-points"]
+    out = header_lines(toolpath, m)
     if m.header:
         out.extend(m.header.splitlines())
     out += _generic(m)
@@ -405,8 +419,7 @@ def _with_printer(toolpath, m: MachineParams, printer: PrinterProfile) -> Render
     for v in box[0] + box[1]:
         fixed_text(v, XYZ_DECIMALS)  # a placement out of floating point's range is refused before the bed check
     printer.check_fits(box)
-    out = [f"; nozzlepath {__version__}: non-planar XY-parallel toolpath, {len(toolpath.passes)} passes, "
-           f"{_n_points(toolpath)} NL-points"]
+    out = header_lines(toolpath, m)
     out.append(f"; printer {printer.name} ({printer.flavour})")
     estimate_slot = len(out)
     out.append(None)

@@ -51,10 +51,12 @@ def _run(argv):
         return code, err.getvalue(), sorted(os.listdir(out))
 
 
-def _holds(code, err, written, *named, reports_unprintable=False):
+def _holds(code, err, written, *named, reports_unprintable=False, reports_mismatch=False):
     """The contract: a result (0, or 3 unprintable) or a refusal (2) naming the flag; no traceback; no file on a
-    refusal. ``reports_unprintable``: the verb's exit 3 is a result with its report (check), not a refusal."""
-    assert code in (0, 2, 3), (code, err)
+    refusal. ``reports_unprintable``: the verb's exit 3 is a result with its report (check), not a refusal;
+    ``reports_mismatch``: exit 4, a file that leaves most of the surface uncovered, is too (simulate), with its
+    warning."""
+    assert code in (0, 2, 3) or (reports_mismatch and code == 4 and "do not line up" in err), (code, err)
     assert "Traceback" not in err and len(err) < 2000, err
     if code == 2 or (code == 3 and not reports_unprintable):
         assert written == [], (code, written, err)
@@ -105,7 +107,9 @@ def test_simulate_flags(inputs, flag, data):
     value = data.draw(PAIR if flag == "--offset" else HOSTILE)
     code, err, written = _run(["simulate", str(inputs / "g.gcode"), "--surface", str(inputs / "t.npy"),
                                "--spacing", "0.5", "--json", "OUT/o.json", "--quiet", f"{flag}={value}"])
-    _holds(code, err, written, flag)
+    _holds(code, err, written, flag, reports_mismatch=True)
+    if code == 4:
+        assert written == ["o.json"]
 
 
 @FAST

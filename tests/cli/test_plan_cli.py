@@ -95,7 +95,8 @@ def test_header_footer_and_offset_files(tmp_path, small):
                  "--offset", "110,90", "--z-offset", "0.3", "--feed", "1500", "--travel-feed", "7200",
                  "--quiet", "--printer", "none"]) == 0
     lines = out.read_text().splitlines()
-    assert lines[1] == "M104 S215 ; start" and lines[2] == "G28" and lines[-1] == "M84"
+    assert lines[1] == "; nozzlepath placement: offset_mm=110.000000,90.000000 z_offset_mm=0.300000"
+    assert lines[2] == "M104 S215 ; start" and lines[3] == "G28" and lines[-1] == "M84"
     assert any(" F1500" in ln for ln in lines) and any(" F7200" in ln for ln in lines)
     assert "X110.000 Y90.000" in out.read_text()  # the first pass starts at grid node (0, 0)
 

@@ -521,6 +521,27 @@ def test_training_default_folder_is_fresh(tmp_path):
     assert train.build_parser().parse_args([]).log_folder is None
 
 
+def test_training_prints_progress_lines_when_not_a_terminal(tmp_path, capsys):
+    """Under pytest stderr is no terminal: no bar, a line every --progress-every steps on stdout instead."""
+    pytest.importorskip("stable_baselines3")
+    pytest.importorskip("yaml")
+    train = _load_script("train_step_length")
+    config = tmp_path / "tiny.yaml"
+    config.write_text("ppo:\n  policy: MlpPolicy\n  n_steps: 64\n  batch_size: 32\n  n_epochs: 1\n  policy_kwargs:\n"
+                      "    net_arch: [8]\nenv_kwargs:\n  surface_spec:\n    size_mm: 5.0\n")
+    args = ["--config", str(config), "--n-timesteps", "128", "--n-envs", "1", "--seed", "0", "--eval-freq", "128",
+            "--no-tensorboard"]
+    assert train.main([*args, "--log-folder", str(tmp_path / "a"), "--progress-every", "32"]) == 0
+    out, err = capsys.readouterr()
+    lines = [line for line in out.splitlines() if line.startswith("step ")]
+    assert [line.split(" (")[0] for line in lines] == ["step 32/128", "step 64/128", "step 96/128", "step 128/128"]
+    assert "steps/s" in lines[-1] and "it/s" not in err  # no tqdm bar
+    assert train.main([*args, "--log-folder", str(tmp_path / "b"), "--quiet"]) == 0
+    assert "step " not in capsys.readouterr().out
+    with pytest.raises(SystemExit, match="--progress-every must be >= 0"):
+        train.main([*args, "--progress-every", "-1"])
+
+
 @pytest.mark.parametrize("algo", ["ppo", "dqn"])
 def test_training_smoke(tmp_path, algo):
     pytest.importorskip("stable_baselines3")

@@ -12,7 +12,6 @@ import math
 
 import numpy as np
 
-from nozzlepath import __version__
 from nozzlepath.errors import GCodeError, ParameterError
 from nozzlepath.gcode.motion import axis_limited_feed_mm_min, estimate_gcode, format_dhms
 from nozzlepath.gcode.printer import PrinterProfile
@@ -24,6 +23,7 @@ from nozzlepath.gcode.write import (
     OBJECT_NAME,
     XYZ_DECIMALS,
     Rendered,
+    header_lines,
     part_box_mm,
 )
 from nozzlepath.paths.rounding import on_lattice
@@ -134,15 +134,11 @@ def _check_finite(toolpath) -> None:
             raise GCodeError("toolpath holds NaN or inf coordinates or E values; refusing to write G-code")
 
 
-def _n_points(toolpath) -> int:
-    return sum(np.asarray(p.points).shape[0] for p in toolpath.passes)
-
 
 def _bare(toolpath, m: MachineParams) -> str:
     w = _Writer(toolpath, m)
     out = w.lines
-    out.append(f"; nozzlepath {__version__}: non-planar XY-parallel toolpath, {len(toolpath.passes)} passes, "
-               f"{_n_points(toolpath)} NL-points")
+    out += header_lines(toolpath, m)
     if m.header:
         out.extend(m.header.splitlines())
     out += _generic(m)
@@ -275,8 +271,7 @@ def _with_printer(toolpath, m: MachineParams, printer: PrinterProfile) -> Render
     printer.check_fits(box)
     w = _Writer(toolpath, m, printer)
     out = w.lines
-    out.append(f"; nozzlepath {__version__}: non-planar XY-parallel toolpath, {len(toolpath.passes)} passes, "
-               f"{_n_points(toolpath)} NL-points")
+    out += header_lines(toolpath, m)
     out.append(f"; printer {printer.name} ({printer.flavour})")
     estimate_slot = len(out)
     out.append(None)

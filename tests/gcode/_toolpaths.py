@@ -1,7 +1,8 @@
 """Toolpaths for the writer's tests, fixed in data/bump_toolpaths.npz (so a planner change cannot move them).
 
 ``data/bare_bump_{oneway,zigzag}.gcode`` are what the writer of commit 31b53a9 (before printer
-profiles) wrote for them; ``--printer none`` must keep writing exactly these bytes.
+profiles) wrote for them, with the title and placement lines of issue 20 in place of the old title; ``--printer
+none`` must keep writing exactly these bytes.
 """
 
 from __future__ import annotations

@@ -161,7 +161,8 @@ def test_offsets_header_footer_and_format():
                       feed_mm_min=900, travel_feed_mm_min=4800)
     placed = gcode_text(tp, m)
     lines = placed.splitlines()
-    assert lines[1:3] == ["M104 S210", "G28"] and lines[-1] == "M84"
+    assert lines[1] == "; nozzlepath placement: offset_mm=100.000000,50.000000 z_offset_mm=0.250000"
+    assert lines[2:4] == ["M104 S210", "G28"] and lines[-1] == "M84"
     assert lines.index("G28") < lines.index("G21 ; millimetres") < lines.index("G92 E0 ; reset extruder")
     a, b = read_moves(plain), read_moves(placed)
     assert min(m["end"][0] for m in a[1:]) == pytest.approx(0.0, abs=1e-3)  # grid x = 3 is G-code X = 0

@@ -1,4 +1,5 @@
-; nozzlepath 0.1.0: non-planar XY-parallel toolpath, 21 passes, 164 NL-points
+; nozzlepath 0.1.0: non-planar top layer, 21 extruding runs, 164 points
+; nozzlepath placement: offset_mm=0.000000,0.000000 z_offset_mm=0.000000
 G21 ; millimetres
 G90 ; absolute XYZ
 M82 ; absolute E

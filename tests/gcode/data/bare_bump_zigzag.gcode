@@ -1,4 +1,5 @@
-; nozzlepath 0.1.0: non-planar XY-parallel toolpath, 25 passes, 172 NL-points
+; nozzlepath 0.1.0: non-planar top layer, 25 extruding runs, 172 points
+; nozzlepath placement: offset_mm=50.000000,60.000000 z_offset_mm=0.250000
 M104 S200
 G21 ; millimetres
 G90 ; absolute XYZ

@@ -5,9 +5,10 @@ that loads the numba caches; the table gives the median wall time and the median
 the process. References in the same run: a bare interpreter, ``import numba`` alone, and every verb's
 parser built at once (what ``--help`` did before the verbs were imported on demand).
 
-The main job's first run after install: ``nozzlepath slice examples/dome.stl`` with an empty numba cache (a fresh
+The main job's first run after install: ``nozzlepath slice examples/dome.stl --json`` with an empty numba cache (a fresh
 ``NUMBA_CACHE_DIR``: every kernel compiles, as on a fresh install; ``--cold-repeat`` runs, each with its own empty
-cache) beside the same command once that cache is filled (warm: the kernels load from it).
+cache) beside the same command once that cache is filled (warm: the kernels load from it), and the documented
+way round: ``nozzlepath warmup`` on an empty cache, then the first slice.
 
     python benchmarks/bench_cli.py [--repeat 5] [--cold-repeat 1] [--skip-cold]
 """
@@ -73,14 +74,21 @@ def main(argv=None) -> int:
             walls, cpus = zip(*(run_once(cmd, codes) for _ in range(args.repeat)), strict=True)
             print(f"{label:44} {statistics.median(walls):7.3f} {statistics.median(cpus):7.3f}")
         if not args.skip_cold:
-            slice_stl = cli + ["slice", STL, "-o", os.path.join(tmp, "dome.gcode"), "--quiet"]
+            # the README's first command (its --json adds the self-check's simulation)
+            slice_stl = cli + ["slice", STL, "-o", os.path.join(tmp, "dome.gcode"), "--json",
+                               os.path.join(tmp, "dome.json"), "--quiet"]
             cold, cache = [], ""
             for k in range(args.cold_repeat):
                 cache = os.path.join(tmp, f"numba-cache-{k}")
                 cold.append(run_once(slice_stl, (0,), env=dict(os.environ, NUMBA_CACHE_DIR=cache)))
             warm = [run_once(slice_stl, (0,), env=dict(os.environ, NUMBA_CACHE_DIR=cache)) for _ in range(args.repeat)]
+            warm_env = dict(os.environ, NUMBA_CACHE_DIR=os.path.join(tmp, "numba-cache-warmup"))
+            warmup = [run_once(cli + ["warmup"], (0,), env=warm_env)]
+            after = [run_once(slice_stl, (0,), env=warm_env)]
             for label, runs in (("slice dome.stl, cold (empty numba cache)", cold),
-                                ("slice dome.stl, warm (cache filled)", warm)):
+                                ("slice dome.stl, warm (cache filled)", warm),
+                                ("nozzlepath warmup (empty numba cache)", warmup),
+                                ("slice dome.stl, first after the warmup", after)):
                 walls, cpus = zip(*runs, strict=True)
                 print(f"{label:44} {statistics.median(walls):7.3f} {statistics.median(cpus):7.3f}"
                       f"   ({len(runs)} run{'s' if len(runs) > 1 else ''})")

@@ -12,7 +12,7 @@ from .._version import __version__
 from .common import interrupted, run_guarded
 
 # Each verb module defines ``add_parser(subparsers)`` returning its parser and ``run(args) -> int``.
-VERBS = ("zmap", "ito", "check", "plan", "slice", "simulate", "batch")
+VERBS = ("zmap", "ito", "check", "plan", "slice", "simulate", "batch", "warmup")
 
 
 def _summary(name: str) -> str:

@@ -19,7 +19,7 @@ from ..surface.load import load_surface
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_UNPRINTABLE, EXIT_COLLISION = 0, 2, 3, 4
 #: simulate: the G-code leaves most of the surface uncovered (the file and the surface do not line up).
-EXIT_MISMATCH = 4
+EXIT_MISMATCH = 5
 #: Exit status of a call stopped by Ctrl-C (SIGINT): 128 + 2, as a shell reports a process killed by it.
 EXIT_INTERRUPTED = 130
 

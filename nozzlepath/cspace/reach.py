@@ -2,10 +2,10 @@
 
 A level tip face of radius r cannot touch a slope at its centre: standing on the C-space N(q) (the lowest
 tip height at q that no part of the head, face included, enters the design) it rests on its uphill edge, its
-bottom at N(q) over the whole disc |p - q| <= r. The bead it lays is squeezed under that bottom, so the
+bottom at N(q) over the whole disc ``|p - q| <= r``. The bead it lays is squeezed under that bottom, so the
 lowest top any pass of the face can leave at a node p is the lowest face bottom over p,
 
-    L(p) = min over |q - p| <= r of N(q)        (a grey erosion of N by the face's disc),
+    L(p) = min over ``|q - p| <= r`` of N(q)        (a grey erosion of N by the face's disc),
 
 and L >= S everywhere (every face position over p stands at or above S(p)). The gap L - S is what ``check``
 judges a top by (``check_printability``): within tol, the face leaves the design there. L is reached by a

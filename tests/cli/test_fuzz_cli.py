@@ -21,6 +21,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from nozzlepath.cli import main
+from nozzlepath.cli.common import EXIT_MISMATCH
 
 EDGES = ["nan", "-nan", "inf", "-inf", "1e308", "-1e308", "1e-308", "-1e-308", "5e-324", "0", "-0", "-1", "1e400",
          "1" * 400, "0." + "0" * 400 + "1", "1e-7", "1e7", "1e12", "0x10", "", " ", "1,2", "1_000", "--"]
@@ -54,9 +55,9 @@ def _run(argv):
 def _holds(code, err, written, *named, reports_unprintable=False, reports_mismatch=False):
     """The contract: a result (0, or 3 unprintable) or a refusal (2) naming the flag; no traceback; no file on a
     refusal. ``reports_unprintable``: the verb's exit 3 is a result with its report (check), not a refusal;
-    ``reports_mismatch``: exit 4, a file that leaves most of the surface uncovered, is too (simulate), with its
+    ``reports_mismatch``: exit 5, a file that leaves most of the surface uncovered, is too (simulate), with its
     warning."""
-    assert code in (0, 2, 3) or (reports_mismatch and code == 4 and "do not line up" in err), (code, err)
+    assert code in (0, 2, 3) or (reports_mismatch and code == EXIT_MISMATCH and "do not line up" in err), (code, err)
     assert "Traceback" not in err and len(err) < 2000, err
     if code == 2 or (code == 3 and not reports_unprintable):
         assert written == [], (code, written, err)
@@ -108,7 +109,7 @@ def test_simulate_flags(inputs, flag, data):
     code, err, written = _run(["simulate", str(inputs / "g.gcode"), "--surface", str(inputs / "t.npy"),
                                "--spacing", "0.5", "--json", "OUT/o.json", "--quiet", f"{flag}={value}"])
     _holds(code, err, written, flag, reports_mismatch=True)
-    if code == 4:
+    if code == EXIT_MISMATCH:
         assert written == ["o.json"]
 
 

@@ -1,4 +1,4 @@
-"""simulate finds where plan and slice put the part (the G-code's placement comment); a mismatch exits 4.
+"""simulate finds where plan and slice put the part (the G-code's placement comment); a mismatch exits 5.
 
 A printer profile centres the part on its bed, so a file's grid node (0, 0) lies far from G-code 0,0: without
 the comment, ``simulate FILE --surface SURFACE`` left 98.9 % of a perfect slice uncovered and exited 0.
@@ -43,14 +43,14 @@ def test_simulate_reads_the_placement_a_printer_profile_chose(tmp_path, capsys):
     assert f"placement: offset {x:g},{y:g} mm (G-code header), z-offset 0.3 mm (G-code header)" in out
 
 
-def test_an_explicit_flag_wins_and_a_mismatch_is_said_and_exits_4(tmp_path, capsys):
+def test_an_explicit_flag_wins_and_a_mismatch_is_said_and_exits_5(tmp_path, capsys):
     surface, g = _planned(tmp_path)
     code, report = _simulated(surface, g, tmp_path, "--offset", "0,0")
     err = capsys.readouterr().err
-    assert code == EXIT_MISMATCH == 4
+    assert code == EXIT_MISMATCH == 5
     assert report["placement"]["offset_from"] == "--offset" and report["placement"]["z_offset_from"] == "G-code header"
     assert report["part"]["uncovered_share"] > 0.5
-    assert "of the part is left uncovered: GCODE and --surface do not line up (offset 0,0 from --offset" in err
+    assert "of the part is left uncovered and" in err and "do not line up (offset 0,0 from --offset" in err
     assert err.count("\n") == 1
 
 

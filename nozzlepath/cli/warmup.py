@@ -12,12 +12,13 @@ from __future__ import annotations
 import contextlib
 import io
 import os
+import sys
 import tempfile
 import time
 
 import numpy as np
 
-from .common import EXIT_OK
+from .common import EXIT_COLLISION, EXIT_OK
 
 #: The warm-up part: the shipped dome's sphere (radius 60 mm), this wide (mm), on a grid this coarse (mm).
 SIZE_MM, SPACING_MM = 16.0, 0.5
@@ -47,13 +48,16 @@ def run(args) -> int:
     from . import main
 
     t0 = time.perf_counter()
+    out, err = io.StringIO(), io.StringIO()
     with tempfile.TemporaryDirectory(prefix="nozzlepath-warmup-") as tmp:
         stl = os.path.join(tmp, "dome.stl")
         write_zmap_stl(stl, dome_zmap(), base_mm=1.0)
-        with contextlib.redirect_stdout(io.StringIO()):  # the slice's own summary
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):  # the slice's own summary
             code = main(["slice", stl, "--spacing", str(SPACING_MM), "-o", os.path.join(tmp, "dome.gcode"),
                          "--json", os.path.join(tmp, "dome.json"), "--quiet"])
-    if code != EXIT_OK:
+    # A self-check refusal (EXIT_COLLISION) comes after every kernel ran: the cache is as warm as after a success.
+    if code not in (EXIT_OK, EXIT_COLLISION):
+        sys.stderr.write(err.getvalue())
         return code
     print(f"warm: the kernels of slice and simulate are compiled and cached ({time.perf_counter() - t0:.1f} s)")
     return EXIT_OK

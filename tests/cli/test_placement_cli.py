@@ -79,8 +79,9 @@ def test_slice_json_reports_the_placement_it_wrote(tmp_path, capsys):
     surface = tmp_path / "bump.npy"
     np.save(surface, np.load(os.path.join(DATA, "bump.npy")))
     g, r = tmp_path / "s.gcode", tmp_path / "s.json"
-    assert main(["slice", str(surface), "-o", str(g), "--json", str(r), "--quiet", "--printer", "mk3s"]) == 0
+    assert main(["slice", str(surface), "-o", str(g), "--json", str(r), "--quiet", "--printer", "none",
+                 "--offset", "30.5,40", "--z-offset", "0.2"]) == 0
     report = json.loads(r.read_text())
-    assert read_file_placement(g) == (tuple(report["offset_mm"]), report["z_offset_mm"])
+    assert read_file_placement(g) == (tuple(report["offset_mm"]), report["z_offset_mm"]) == ((30.5, 40.0), 0.2)
     assert "extruded path" in capsys.readouterr().out
     assert g.read_text().splitlines()[0].split(": ", 1)[1].startswith("whole part: ")

@@ -28,8 +28,9 @@ def signatures():
 assert main(["warmup"]) == 0
 before = signatures()
 out = sys.argv[1]
-assert main(["slice", "examples/dome.stl", "--spacing", "0.4", "-o", out + "/d.gcode", "--json", out + "/d.json",
-             "--quiet"]) == 0
+code = main(["slice", "examples/dome.stl", "--spacing", "0.4", "-o", out + "/d.gcode", "--json", out + "/d.json",
+             "--quiet"])
+assert code in (0, 4), code  # 4: the self-check refused the file, after every kernel ran
 print("NEW", sorted(signatures() - before))
 print("WARM", len(before))
 """

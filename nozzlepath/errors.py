@@ -33,6 +33,11 @@ class OutputError(InputError):
     """An output file that would overwrite an input, or that cannot be written (CLI exit 2, nothing written)."""
 
 
+def reason(exc: BaseException) -> str:
+    """What a library's exception says, or its class's name where it says nothing (a bare ``IndexError``)."""
+    return str(exc).strip() or type(exc).__name__
+
+
 class UnprintableError(NozzlePathError):
     """The nozzle cannot reach the whole design surface (CLI exit 3); carries the printability report."""
 

@@ -125,12 +125,25 @@ def read_input(path, what: str, error, *, max_bytes: int | None = None) -> bytes
             size = os.fstat(fh.fileno()).st_size
             if size > limit:
                 raise error(too_large(what, os.fspath(path), size, limit))
-            data = fh.read(limit + 1)
+            data = _read_at_most(fh, limit + 1, size)
         except OSError as exc:
             raise error(f"cannot read {what} {os.fspath(path)}: {exc.strerror or exc}") from None
     if len(data) > limit:
         raise error(too_large(what, os.fspath(path), len(data), limit))
     return data
+
+
+def _read_at_most(fh, most: int, size: int) -> bytes:
+    """Up to ``most`` bytes of ``fh``, in reads of the file's ``size`` (+ 1, to see it end) or 1 MiB (a pipe): no
+    buffer of ``most`` bytes is asked for up front (under an address-space limit that alone fails)."""
+    parts, total = [], 0
+    while total < most:
+        part = fh.read(min(max(size + 1 - total, 1 << 20), most - total))
+        if not part:
+            break
+        parts.append(part)
+        total += len(part)
+    return parts[0] if len(parts) == 1 else b"".join(parts)
 
 
 def _identity(path):

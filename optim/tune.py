@@ -9,9 +9,18 @@ real planner's G-code and the check of prediction and tolerances (:mod:`optim.ve
 
 from __future__ import annotations
 
+import sys
+
+if __name__ == "__main__":  # ``python -m optim.tune``: a Ctrl-C while the modules below load is one line, exit 130
+    try:
+        from optim.tune import main
+    except KeyboardInterrupt:
+        print("nozzlepath: interrupted", file=sys.stderr)
+        sys.exit(130)
+    sys.exit(main())
+
 import argparse
 import math
-import sys
 import time
 from dataclasses import dataclass
 
@@ -560,6 +569,3 @@ def main(argv=None) -> int:
         return interrupted()
     return run_guarded(run, args)
 
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -17,6 +17,7 @@ from .common import (
     nozzle_from_args,
     parse_xy,
     require_finite_report,
+    require_nl_surface_memory,
     surface_from_args,
     surface_inputs,
 )
@@ -179,6 +180,7 @@ def run(args) -> int:
     outputs = {"-o/--output": args.output, "--json": args.json, "--plot": args.plot}
     check_outputs(inputs, outputs)
     zmap = surface_from_args(args)
+    require_nl_surface_memory(zmap)
     nozzle = nozzle_from_args(args)
     from ..cspace.toolhead import head_dict
     from ..gcode.write import render_gcode  # numba: loaded once every argument is checked

@@ -5,9 +5,12 @@ from __future__ import annotations
 import os
 import sys
 
+import numpy as np
+
 from ..checks import number
 from ..errors import ParameterError
 from ..fileio import check_outputs, json_bytes, npy_bytes, png_bytes, write_outputs
+from ..memory import COLLISION_BYTES_PER_NODE, GCODE_BYTES_PER_FILE_BYTE, SIM_BYTES_PER_DESIGN_NODE, require_memory
 from ..sim.defaults import CONTACT_MM, DEFAULT_BEAD_WIDTH_MM, INTERIOR_MARGIN_MM, CollisionParams
 from .common import (
     EXIT_OK,
@@ -106,6 +109,29 @@ def _summary(report) -> str:
     return "\n".join(lines)
 
 
+def _require_memory(path, zmap, moves=None, params=None) -> None:
+    """Refuse a simulation larger than the free memory before the work: the G-code's bytes and the design's grid
+    (before reading the file), and with its ``moves`` the collision grid over their beads' box."""
+    try:
+        size = os.stat(path).st_size
+    except OSError:
+        size = 0  # read_gcode says why it cannot read the file
+    ny, nx = zmap.shape
+    need = size * GCODE_BYTES_PER_FILE_BYTE + ny * nx * SIM_BYTES_PER_DESIGN_NODE
+    what = f"simulating {os.fspath(path)} ({size / 2**20:.3g} MiB) on a {nx} x {ny} grid"
+    if moves is not None and moves.extruding.any():
+        ext = moves.extruding
+        xy = np.concatenate([moves.start_mm[ext, :2], moves.end_mm[ext, :2]]) - np.asarray(params.offset_mm)
+        widths = moves.width_mm[ext]
+        width = params.bead_width_mm or float(np.nanmax(widths, initial=DEFAULT_BEAD_WIDTH_MM))
+        span = xy.max(axis=0) - xy.min(axis=0) + width + 4 * zmap.spacing_mm
+        cnx, cny = (span / zmap.spacing_mm + 1).tolist()
+        need += cnx * cny * COLLISION_BYTES_PER_NODE
+        what += f" with its beads' {span[0]:.1f} x {span[1]:.1f} mm collision grid"
+    require_memory(need, what, "give the surface a coarser --spacing (a collision grid as fine as the design's "
+                   "over the beads' box) or simulate a part of the file")
+
+
 def run(args) -> int:
     from ..gcode.read import read_gcode
     from ..sim.simulate import SimulationParams, simulate
@@ -130,7 +156,9 @@ def run(args) -> int:
     check_outputs(inputs, {"--json": args.json, "--plot": args.plot, "--heightmap": args.heightmap})
     zmap = surface_from_args(args)
     progress = not args.quiet and sys.stderr.isatty()
+    _require_memory(args.gcode, zmap)
     moves = read_gcode(args.gcode, progress=progress)
+    _require_memory(args.gcode, zmap, moves, params)
     result = simulate(moves, zmap, params, nozzle=nozzle, collision=collision, progress=progress)
     from ..cspace.toolhead import head_dict
 

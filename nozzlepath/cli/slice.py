@@ -19,6 +19,7 @@ from .common import (
     nozzle_from_args,
     parse_xy,
     require_finite_report,
+    require_nl_surface_memory,
     surface_from_args,
     surface_inputs,
 )
@@ -207,6 +208,7 @@ def slice_from_args(args, printer, params: SliceParams, machine: MachineParams) 
     from ..paths.part.slice import slice_part
 
     zmap = surface_from_args(args)
+    require_nl_surface_memory(zmap)
     nozzle = nozzle_from_args(args)
     check_design_fits(zmap, printer, machine, offset_given=args.offset is not None, inset_mm=params.layers.width_mm)
     try:

@@ -76,6 +76,9 @@ Z_SPLIT_MM = 1e-4
 #: Most nodes of the collision grid (the beads' bounding box at the design's spacing): about 0.4 GB with its
 #: pyramid. A file whose beads span more is refused with the grid it would need.
 MAX_GRID_NODES = 40_000_000
+#: Rows of the collision grid a bead is laid in at a time: each block's window spans only the columns the bead
+#: reaches in those rows, so a long diagonal bead costs its band's nodes, not its bounding box's.
+_DEPOSIT_ROWS = 8
 #: Moves checked per call of the numba kernel (granularity of the progress bar).
 _CHUNK = 65536
 #: Move kinds as the kernel reads them.
@@ -173,15 +176,32 @@ def _deposit(pyr, offs, shapes, nx, seg, width, height, prev_dir, next_dir, h, c
     so far, row 2 = that highest slab top.
     """
     ny = shapes[0, 0]
-    x0, y0, z0, x1, y1, z1 = seg[0, 0], seg[0, 1], seg[0, 2], seg[0, 3], seg[0, 4], seg[0, 5]
-    hb = height[0]
+    x0, y0, x1, y1 = seg[0, 0], seg[0, 1], seg[0, 3], seg[0, 4]
     half = 0.5 * width[0] + BEAD_EDGE_EPS_MM
     j0 = max(int(math.ceil((min(x0, x1) - half) / h)), 0)
     j1 = min(int(math.floor((max(x0, x1) + half) / h)), nx - 1)
     i0 = max(int(math.ceil((min(y0, y1) - half) / h)), 0)
     i1 = min(int(math.floor((max(y0, y1) + half) / h)), ny - 1)
-    if j1 < j0 or i1 < i0:
-        return
+    dx = x1 - x0
+    dy = y1 - y0
+    for ia in range(i0, i1 + 1, _DEPOSIT_ROWS):  # blocks of rows: a long diagonal costs its band, not its box
+        ib = min(ia + _DEPOSIT_ROWS - 1, i1)
+        xa, xb = min(x0, x1), max(x0, x1)
+        if dy != 0.0:  # the segment's x over the y the block's rows reach within half a width
+            ta = min(max((ia * h - half - y0) / dy, 0.0), 1.0)
+            tb = min(max((ib * h + half - y0) / dy, 0.0), 1.0)
+            xa, xb = min(x0 + ta * dx, x0 + tb * dx), max(x0 + ta * dx, x0 + tb * dx)
+        ja = max(int(math.ceil((xa - half) / h)) - 1, j0)  # a node of slack each side for the rounding
+        jb = min(int(math.floor((xb + half) / h)) + 1, j1)
+        if jb >= ja:
+            _deposit_window(pyr, offs, shapes, nx, seg, width, height, prev_dir, next_dir, h, column, ia, ib, ja, jb)
+
+
+@numba.njit(cache=True)
+def _deposit_window(pyr, offs, shapes, nx, seg, width, height, prev_dir, next_dir, h, column, i0, i1, j0, j1):
+    """:func:`_deposit` over the nodes of rows i0..i1 and columns j0..j1 (a window the bead may cover)."""
+    x0, y0, z0, x1, y1, z1 = seg[0, 0], seg[0, 1], seg[0, 2], seg[0, 3], seg[0, 4], seg[0, 5]
+    hb = height[0]
     local = np.full((i1 - i0 + 1, j1 - j0 + 1), -np.inf)
     owner = np.full(local.shape, -1, np.int64)
     touched = np.zeros(1, np.bool_)

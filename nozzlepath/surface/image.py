@@ -20,9 +20,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..checks import parse_pair
-from ..errors import ParameterError, SurfaceError, SurfaceWarning
+from ..errors import ParameterError, SurfaceError, SurfaceWarning, reason
 from ..fileio import read_input
 from ..limits import EXTENT_MM, LENGTH_MM, POSITION_MM, SCALE_FACTOR
+from ..memory import IMAGE_BYTES_PER_PIXEL, require_memory
 from .mesh import MAX_GRID_NODES, Placement, check_grid_size
 from .zmap import DEFAULT_SPACING_MM, ZMap, validate_spacing
 
@@ -82,11 +83,27 @@ def _png_depth(data: bytes) -> tuple[int, int]:
     return data[24], data[25]
 
 
+def _png_frames(data: bytes) -> int:
+    """The frames of a PNG: its acTL chunk's count (an animated PNG), else 1; chunks read up to the first IDAT."""
+    at = 8
+    while at + 12 <= len(data):
+        length, kind = int.from_bytes(data[at:at + 4], "big"), data[at + 4:at + 8]
+        if kind == b"acTL" and length >= 8:
+            return int.from_bytes(data[at + 8:at + 12], "big")
+        if kind == b"IDAT":
+            return 1
+        at += 12 + length
+    return 1
+
+
 def _check_pixels(ny: int, nx: int, name: str) -> None:
-    """SurfaceError before decoding an image whose grid would exceed ``MAX_GRID_NODES``."""
+    """SurfaceError before decoding an image whose grid would exceed ``MAX_GRID_NODES``; InputError when reading
+    it (:data:`~nozzlepath.memory.IMAGE_BYTES_PER_PIXEL`) would need more than the free memory."""
     if ny * nx > MAX_GRID_NODES:
         raise SurfaceError(f"{name}: {nx} x {ny} = {nx * ny:,} pixels, over the limit of {MAX_GRID_NODES:,} grid "
                            f"nodes; downscale the image")
+    require_memory(ny * nx * IMAGE_BYTES_PER_PIXEL, f"reading {name} ({nx} x {ny} pixels)",
+                   f"downscale the image (e.g. to {max(2, nx // 2)} x {max(2, ny // 2)} pixels: a quarter)")
 
 
 def _from_channels(arr: np.ndarray, name: str) -> tuple[np.ndarray, np.ndarray | None]:
@@ -127,11 +144,15 @@ def read_image(path) -> RawImage:
             if not data.startswith(b"\x89PNG\r\n\x1a\n"):
                 raise SurfaceError(f"{path} is not a PNG image (no PNG signature)")
             depth, colour_type = _png_depth(data)
+            frames = _png_frames(data)
+            if frames != 1:
+                raise SurfaceError(f"{path}: an animated PNG of {frames} frames; a height image is one frame: save "
+                                   f"the frame to use as a plain PNG")
             _check_pixels(int.from_bytes(data[20:24], "big"), int.from_bytes(data[16:20], "big"), path)
             if depth == 16 and colour_type != 0:
                 notes.append(f"{path}: a 16-bit colour or grey + alpha PNG is read at 8 bits per channel "
                              f"(Pillow); save 16-bit heights as grey PNG or TIFF")
-            arr = iio.imread(data, extension=".png")
+            arr = iio.imread(data, extension=".png", index=0)
         elif suffix in (".tif", ".tiff"):
             if data[:4] not in (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+"):
                 raise SurfaceError(f"{path} is not a TIFF image (no TIFF signature)")
@@ -154,10 +175,10 @@ def read_image(path) -> RawImage:
                     nodata = float(str(nd.value).strip("\x00 "))
         else:
             raise SurfaceError(f"an image file must be {', '.join(IMAGE_SUFFIXES)}, got {path}")
-    except SurfaceError:
+    except (SurfaceError, MemoryError):
         raise
     except Exception as exc:  # the image libraries raise anything on a broken file (a short PNG: IndexError)
-        raise SurfaceError(f"cannot read {path} as an image: {exc}") from None
+        raise SurfaceError(f"cannot read {path} as an image: {reason(exc)}") from None
     for note in notes:  # outside the try: a warning turned into an error stays a warning's error
         warnings.warn(note, SurfaceWarning, stacklevel=2)
     arr = np.asarray(arr)

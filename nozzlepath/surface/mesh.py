@@ -14,14 +14,16 @@ import math
 import os
 import re
 import warnings
+import zipfile
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..checks import number, xy_pair
-from ..errors import ParameterError, SurfaceError, SurfaceWarning
-from ..fileio import read_input
+from ..errors import ParameterError, SurfaceError, SurfaceWarning, reason
+from ..fileio import MAX_INPUT_ENV, max_input_bytes, read_input
 from ..limits import POSITION_MM
+from ..memory import GRID_BYTES_PER_NODE, MESH_BYTES_PER_FILE_BYTE, MESH_BYTES_PER_STL_TRIANGLE, require_memory
 from .zmap import DEFAULT_SPACING_MM, ZMap, validate_spacing
 
 MESH_SUFFIXES = {".stl": "stl", ".3mf": "3mf", ".obj": "obj", ".ply": "ply", ".off": "off"}
@@ -100,12 +102,15 @@ class Placement:
 
 
 def check_grid_size(ny: int, nx: int, spacing_mm: float) -> None:
-    """SurfaceError when an ny x nx grid exceeds ``MAX_GRID_NODES``, naming the spacing that would fit."""
+    """SurfaceError when an ny x nx grid exceeds ``MAX_GRID_NODES``, or InputError when making it
+    (:data:`~nozzlepath.memory.GRID_BYTES_PER_NODE`) exceeds the free memory; both name a spacing that fits."""
     if ny * nx > MAX_GRID_NODES:
         fit = spacing_mm * math.sqrt(ny * nx / MAX_GRID_NODES)
         raise SurfaceError(f"the grid would be {ny} x {nx} = {ny * nx:,} nodes at {spacing_mm:g} mm, over the "
                            f"limit of {MAX_GRID_NODES:,} ({8 * MAX_GRID_NODES // 10**6} MB of heights); use a "
                            f"spacing of at least {_round_up(fit)} mm")
+    require_memory(ny * nx * GRID_BYTES_PER_NODE, f"a {nx} x {ny} grid at {spacing_mm:g} mm",
+                   f"use a spacing of at least {_round_up(2 * spacing_mm)} mm (a quarter of the nodes)")
 
 
 def _round_up(v: float) -> str:
@@ -148,6 +153,39 @@ def _check_content(path: str, data: bytes, kind: str) -> None:
         raise SurfaceError(f"{path} is not {article} {kind.upper()} file{looks}")
 
 
+def _inflated_size(path: str, data: bytes) -> int:
+    """The bytes a 3MF's zip members inflate to, from its directory (nothing decompressed): SurfaceError naming
+    the file, its largest member and the limit (:func:`~nozzlepath.fileio.max_input_bytes`) when they exceed it,
+    read or not (a thumbnail too: the reader inflates every member)."""
+    try:
+        with zipfile.ZipFile(io.BytesIO(data)) as zf:
+            members = zf.infolist()
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
+        raise SurfaceError(f"cannot read {path} as 3MF: {exc}") from None
+    total = sum(m.file_size for m in members)
+    limit = max_input_bytes()
+    if total > limit:
+        big = max(members, key=lambda m: m.file_size)
+        raise SurfaceError(f"{path}: its zip members inflate to {total / 2**20:.4g} MiB (the largest, "
+                           f"{big.filename[:80]!r}, to {big.file_size / 2**20:.4g} MiB), more than the limit of "
+                           f"{limit / 2**20:.4g} MiB on an input; set {MAX_INPUT_ENV} to a larger size in MiB to "
+                           "read it")
+    return total
+
+
+def _require_parse_memory(path: str, data: bytes, kind: str) -> None:
+    """InputError before parsing a mesh whose reading would need more than the free memory, estimated from its
+    triangle count (binary STL) or its bytes (a 3MF's inflated: :data:`~nozzlepath.memory.MESH_BYTES_PER_FILE_BYTE`)."""
+    if kind == "stl" and data.lstrip()[:5].lower() != b"solid":
+        n = int.from_bytes(data[80:84], "little")
+        need, what = n * MESH_BYTES_PER_STL_TRIANGLE, f"reading {path} ({n:,} triangles)"
+    else:
+        size = _inflated_size(path, data) if kind == "3mf" else len(data)
+        key = "stl_ascii" if kind == "stl" else kind
+        need, what = size * MESH_BYTES_PER_FILE_BYTE[key], f"reading {path} ({size / 2**20:.4g} MiB of {kind.upper()})"
+    require_memory(need, what, "simplify the mesh (fewer triangles) or free memory")
+
+
 # An OBJ face line whose vertex index (the number before any '/') is 0: OBJ counts from 1 (negative: from the end).
 _OBJ_ZERO_INDEX = re.compile(rb"^[ \t]*f[ \t](?:.*[ \t])?[+-]?0+(?:/[^ \t]*)?[ \t]*(?:$|[ \t#])", re.MULTILINE)
 
@@ -163,7 +201,7 @@ def _check_obj_indices(path: str, data: bytes) -> None:
                            "(or from the end with negative indices)")
 
 
-def read_mesh(path, *, units: str | None = None) -> np.ndarray:
+def read_mesh(path, *, units: str | None = None, params: MeshParams | None = None) -> np.ndarray:
     """The triangles of a mesh file, in mm, checked.
 
     Parameters
@@ -173,11 +211,17 @@ def read_mesh(path, *, units: str | None = None) -> np.ndarray:
         unit are applied.
     units : str or None
         Unit of the file's coordinates (key of ``UNITS_MM``); None: the 3MF's own, else mm.
+    params : MeshParams, optional
+        How the Z-map will be made: its grid's size and memory (:func:`check_grid_size`) are checked before
+        the open-edge count, the first large allocation after parsing.
 
     Returns
     -------
     (n, 3, 3) float64, mm
         Triangle vertices. Warns (SurfaceWarning) when the mesh has open edges.
+
+    The memory parsing needs is estimated before it (:data:`~nozzlepath.memory.MESH_BYTES_PER_FILE_BYTE`), and a
+    3MF's members' inflated sizes are bounded from its zip directory.
     """
     import trimesh  # soft dependency: only meshes need it
 
@@ -190,6 +234,7 @@ def read_mesh(path, *, units: str | None = None) -> np.ndarray:
     _check_content(path, data, kind)
     if kind == "obj":
         _check_obj_indices(path, data)
+    _require_parse_memory(path, data, kind)
     file_units = None
     try:
         if kind == "stl":  # trimesh's STL reader without a Trimesh object (no caches, no hashing: 1 M triangles)
@@ -200,8 +245,10 @@ def read_mesh(path, *, units: str | None = None) -> np.ndarray:
             mesh = scene.to_mesh()
             vertices, faces = mesh.vertices, mesh.faces
             file_units = _UNIT_NAMES.get(str(scene.metadata.get("units", "")).lower()) if kind == "3mf" else None
+    except MemoryError:
+        raise
     except Exception as exc:  # trimesh's parsers raise anything on a broken file
-        raise SurfaceError(f"cannot read {path} as {kind.upper()}: {exc}") from None
+        raise SurfaceError(f"cannot read {path} as {kind.upper()}: {reason(exc)}") from None
     vertices, faces = np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int64)
     if faces.size and (vertices.ndim != 2 or vertices.shape[1] != 3 or faces.ndim != 2 or faces.shape[1] != 3
                        or faces.min() < 0 or faces.max() >= len(vertices)):
@@ -216,7 +263,7 @@ def read_mesh(path, *, units: str | None = None) -> np.ndarray:
     scale = UNITS_MM[units or file_units or "mm"]
     if scale != 1.0:
         tri *= scale
-    check_mesh(tri, path, scale)
+    check_mesh(tri, path, scale, params)
     return tri
 
 
@@ -246,10 +293,11 @@ def _any_area(tri: np.ndarray, chunk: int = 65536) -> bool:
     return False
 
 
-def check_mesh(tri: np.ndarray, name: str, scale: float = 1.0) -> None:
+def check_mesh(tri: np.ndarray, name: str, scale: float = 1.0, params: MeshParams | None = None) -> None:
     """SurfaceError for all-degenerate or oversized meshes; SurfaceWarning for open edges.
 
-    ``scale``: the mm per file unit the triangles were read at, for the message on an oversized part.
+    ``scale``: the mm per file unit the triangles were read at, for the message on an oversized part;
+    ``params``: the Z-map's, whose grid is checked (:func:`check_grid_size`) before the open edges are counted.
     """
     if not _any_area(tri):
         raise SurfaceError(f"{name}: all {len(tri)} triangles are degenerate (zero area): no surface")
@@ -259,6 +307,10 @@ def check_mesh(tri: np.ndarray, name: str, scale: float = 1.0) -> None:
         raise SurfaceError(f"{name}: the part measures {size[0]:.6g} x {size[1]:.6g} x {size[2]:.6g} mm, larger "
                            f"than any printer ({MAX_PART_MM:g} mm): the file is probably in other units: "
                            f"{_unit_hint(size, scale)}")
+    if params is not None:
+        rlo, rhi = _rotated_bounds(tri, params.rotate_x_deg, params.rotate_y_deg)
+        h = params.spacing_mm
+        check_grid_size(len(grid_nodes(rlo[1], rhi[1], h)), len(grid_nodes(rlo[0], rhi[0], h)), h)
     n_open = open_edge_count(tri)
     if n_open:
         warnings.warn(f"{name}: the mesh has {n_open} open edges (not watertight); its top envelope is still "
@@ -283,14 +335,28 @@ def open_edge_count(tri: np.ndarray) -> int:
     return int(single.sum())
 
 
+def _rotation(rotate_x_deg: float, rotate_y_deg: float) -> np.ndarray:
+    """(3, 3) rotation about the X axis, then the Y axis (degrees, right-handed)."""
+    ax, ay = math.radians(rotate_x_deg), math.radians(rotate_y_deg)
+    rx = np.array([[1, 0, 0], [0, math.cos(ax), -math.sin(ax)], [0, math.sin(ax), math.cos(ax)]])
+    ry = np.array([[math.cos(ay), 0, math.sin(ay)], [0, 1, 0], [-math.sin(ay), 0, math.cos(ay)]])
+    return ry @ rx
+
+
 def rotate(tri: np.ndarray, rotate_x_deg: float, rotate_y_deg: float) -> np.ndarray:
     """Triangles rotated about the X axis, then the Y axis (degrees, right-handed); unchanged at 0, 0."""
     if rotate_x_deg == 0 and rotate_y_deg == 0:
         return tri
-    ax, ay = math.radians(rotate_x_deg), math.radians(rotate_y_deg)
-    rx = np.array([[1, 0, 0], [0, math.cos(ax), -math.sin(ax)], [0, math.sin(ax), math.cos(ax)]])
-    ry = np.array([[math.cos(ay), 0, math.sin(ay)], [0, 1, 0], [-math.sin(ay), 0, math.cos(ay)]])
-    return tri @ (ry @ rx).T
+    return tri @ _rotation(rotate_x_deg, rotate_y_deg).T
+
+
+def _rotated_bounds(tri: np.ndarray, rotate_x_deg: float, rotate_y_deg: float, chunk: int = 65536):
+    """:func:`_bounds` of the rotated triangles, rotated a chunk at a time (no rotated copy of a large mesh)."""
+    if rotate_x_deg == 0 and rotate_y_deg == 0:
+        return _bounds(tri)
+    r = _rotation(rotate_x_deg, rotate_y_deg).T
+    parts = [_bounds(tri[k:k + chunk] @ r) for k in range(0, len(tri), chunk)]
+    return np.min([p[0] for p in parts], axis=0), np.max([p[1] for p in parts], axis=0)
 
 
 def grid_nodes(lo: float, hi: float, h: float) -> np.ndarray:
@@ -373,7 +439,7 @@ def mesh_zmap(tri, params: MeshParams | None = None, placement: Placement | None
 def load_mesh(path, params: MeshParams | None = None, placement: Placement | None = None) -> ZMap:
     """Read a mesh file (``MESH_SUFFIXES``) and return the Z-map of its top envelope (see :func:`mesh_zmap`)."""
     params = params or MeshParams()
-    tri = read_mesh(path, units=params.units)
+    tri = read_mesh(path, units=params.units, params=params)
     return mesh_zmap(tri, params, placement, name=os.fspath(path))
 
 

@@ -120,3 +120,95 @@ def test_free_memory_is_read_from_the_system():
     else:
         assert free is None
     nozzlepath.memory.require_memory(0, "nothing", "")  # no estimate exceeds what is free
+
+
+@pytest.mark.parametrize("verb", ["plan", "slice"])
+def test_plan_and_slice_refuse_an_nl_surface_larger_than_the_free_memory_before_the_work(work, capsys, monkeypatch,
+                                                                                       verb):
+    import nozzlepath.memory
+
+    free = 21 * 21 * nozzlepath.memory.NL_SURFACE_BYTES_PER_NODE - 1
+    monkeypatch.setattr(nozzlepath.memory, "free_memory_bytes", lambda: free)
+    before = sorted(os.listdir(work))
+    assert main([verb, "s.npy", "--spacing", "0.4", "-o", "o.gcode", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "the NL-surface of a 21 x 21 grid needs about" in err and "--spacing" in err, err
+    assert sorted(os.listdir(work)) == before
+
+
+def test_simulate_refuses_a_job_larger_than_the_free_memory_before_reading_the_gcode(work, capsys, monkeypatch):
+    import nozzlepath.gcode.read
+    import nozzlepath.memory
+
+    with open("g.gcode", "w") as fh:
+        fh.write("G90\nM82\nG1 X0 Y0 Z1.2 F600\n")
+        fh.write("".join(f"G1 X{k % 2 * 8} Y{k * 0.4:.1f} E{k}\n" for k in range(20)))
+    size = os.path.getsize("g.gcode")
+    need = size * nozzlepath.memory.GCODE_BYTES_PER_FILE_BYTE + 21 * 21 * nozzlepath.memory.SIM_BYTES_PER_DESIGN_NODE
+
+    def never(*args, **kwargs):
+        raise AssertionError("the G-code was read before the memory check")
+
+    monkeypatch.setattr(nozzlepath.gcode.read, "read_gcode", never)
+    monkeypatch.setattr(nozzlepath.memory, "free_memory_bytes", lambda: need - 1)
+    before = sorted(os.listdir(work))
+    assert main(["simulate", "g.gcode", "--surface", "s.npy", "--spacing", "0.4", "--json", "r.json"]) == 2
+    err = capsys.readouterr().err
+    assert "simulating g.gcode" in err and "on a 21 x 21 grid needs about" in err and "--spacing" in err, err
+    assert sorted(os.listdir(work)) == before
+
+
+def test_simulate_counts_the_collision_grid_of_the_beads_box(work, capsys, monkeypatch):
+    import re
+
+    import nozzlepath.memory
+
+    with open("g.gcode", "w") as fh:  # one bead 1000 mm long: a 2506 x 6 node collision grid at 0.4 mm
+        fh.write("G90\nM82\nG1 X0 Y0 Z1.2 F600\nG1 X1000 Y0 E10\n")
+    size = os.path.getsize("g.gcode")
+    memory = nozzlepath.memory
+    before_moves = size * memory.GCODE_BYTES_PER_FILE_BYTE + 21 * 21 * memory.SIM_BYTES_PER_DESIGN_NODE
+    monkeypatch.setattr(nozzlepath.memory, "free_memory_bytes", lambda: before_moves + 10)
+    assert main(["simulate", "g.gcode", "--surface", "s.npy", "--spacing", "0.4", "--json", "r.json"]) == 2
+    err = capsys.readouterr().err
+    assert re.search(r"with its beads' 1002\.\d x 2\.\d mm collision grid needs about", err), err
+    assert not os.path.exists("r.json")
+
+
+# A verb in a child process under an address-space limit (ulimit -v) set once its modules are loaded, a job
+# beyond it: the estimate refuses it (exit 2, one message, no traceback, no file), no MemoryError on the way.
+_LIMITED = """
+import resource, sys
+from nozzlepath.cli import main
+import nozzlepath.cli.{module}, nozzlepath.surface.mesh, numpy, scipy.ndimage, trimesh
+with open("/proc/self/statm") as fh:
+    mapped = int(fh.read().split()[0]) * resource.getpagesize()
+resource.setrlimit(resource.RLIMIT_AS, (mapped + (256 << 20), resource.RLIM_INFINITY))
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+@pytest.mark.parametrize("module, argv", [
+    ("zmap", ["zmap", "t.stl", "--spacing", "0.0015", "-o", "o.npz"]),  # 6667^2 nodes: 1.3 GiB
+    ("check", ["check", "big.npy", "--json", "o.json"]),  # 2000^2 nodes: 0.56 GiB
+    ("simulate", ["simulate", "g.gcode", "--surface", "big.npy", "--json", "o.json"]),  # 0.6 GiB
+])
+def test_a_verb_under_an_address_space_limit_refuses_cleanly(work, module, argv):
+    import subprocess
+    import sys
+
+    from nozzlepath.surface.stl import stl_bytes
+
+    tri = np.array([[[0, 0, 1], [10, 0, 1], [10, 10, 1]], [[0, 0, 1], [10, 10, 1], [0, 10, 1]]], float)
+    with open("t.stl", "wb") as fh:
+        fh.write(stl_bytes(tri))
+    np.save("big.npy", np.ones((2000, 2000), np.float32))
+    with open("g.gcode", "w") as fh:
+        fh.write("G90\nM82\nG1 X0 Y0 Z1.2 F600\nG1 X100 Y100 E10\n")
+    before = sorted(os.listdir(work))
+    r = subprocess.run([sys.executable, "-c", _LIMITED.format(module=module), *argv], capture_output=True, text=True,
+                       env=dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path)), timeout=300)
+    assert r.returncode == 2, r.stderr
+    assert "Traceback" not in r.stderr and "MemoryError" not in r.stderr
+    assert "left under this process's address-space limit (ulimit -v)" in r.stderr, r.stderr
+    assert sorted(os.listdir(work)) == before

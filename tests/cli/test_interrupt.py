@@ -91,7 +91,10 @@ VERBS = {
 # (name, watch the input?, delay after the marker in s): at start-up (as the CLI and the verb's modules load; a
 # Ctrl-C before Python has loaded the nozzlepath package is Python's own), as the input is opened, mid-work.
 POINTS = [("start-up", False, 0.0), ("input opened", True, 0.0), ("mid-work", True, 0.8)]
-CASES = [(verb, *point) for verb in VERBS for point in POINTS if (verb, point[0]) != ("optim.tune", "start-up")]
+CASES = [(verb, *point) for verb in VERBS for point in POINTS]
+# The module whose import marks the start-up point: optim.tune loads nozzlepath.cli only in main(), after its own
+# imports (numba among them, through nlsurface): its mark is the import of nlsurface, before numba loads.
+STARTUP_MARK = {"optim.tune": "import:nozzlepath.cspace.nlsurface"}
 CASES.append(("slice", "later", True, 3.0))
 
 
@@ -100,7 +103,8 @@ def test_ctrl_c_says_interrupted_exits_130_and_leaves_no_output(inputs, verb, po
     module, argv, watched = VERBS[verb]
     before = sorted(os.listdir(inputs))
     for _ in range(5):  # a machine fast enough to finish before the delay: the signal came after the work
-        code, out, err = _interrupted(inputs, module, argv, watched if watch else "import:nozzlepath.cli", delay_s)
+        mark = watched if watch else STARTUP_MARK.get(verb, "import:nozzlepath.cli")
+        code, out, err = _interrupted(inputs, module, argv, mark, delay_s)
         if code == 130 or delay_s == 0.0:
             break
         for name in set(os.listdir(inputs)) - set(before):  # that run's outputs, whole; try again sooner

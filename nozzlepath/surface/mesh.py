@@ -32,6 +32,9 @@ UNITS_MM = {"um": 1e-3, "mm": 1.0, "cm": 10.0, "m": 1000.0, "inch": 25.4, "ft": 
 _UNIT_NAMES = {"micron": "um", "millimeter": "mm", "millimeters": "mm", "centimeter": "cm", "meter": "m",
                "inch": "inch", "inches": "inch", "foot": "ft", "feet": "ft"}
 MAX_PART_MM = 2000.0  # larger than any printer: a part this big was read in the wrong units
+# Largest coordinate a mesh may hold (mm, its units applied): 1000 km, beyond any part in any wrong unit (a 2 m part
+# in micrometres is 2e6), small enough that every size, product and cross product nozzlepath forms stays finite.
+MAX_COORDINATE_MM = 1e9
 # Largest grid a surface may make: 50 M nodes, 400 MB of float64 heights (the C-space needs a few times that).
 MAX_GRID_NODES = 50_000_000
 # A last node within this many cells beyond the bounding box's far edge is put on it: the rounding of x0 + j*h
@@ -261,6 +264,10 @@ def read_mesh(path, *, units: str | None = None, params: MeshParams | None = Non
         raise SurfaceError(f"{path}: {int(bad.sum())} of {len(tri)} triangles have NaN or infinite vertex "
                            f"coordinates (first: triangle {int(np.argmax(bad))})")
     scale = UNITS_MM[units or file_units or "mm"]
+    far = float(np.abs(tri).max()) * scale  # before scaling: a product beyond float's range would warn
+    if far > MAX_COORDINATE_MM:
+        raise SurfaceError(f"{path}: a vertex coordinate of {far:.6g} mm, beyond any part in any unit (every "
+                           f"coordinate must be within +/-{MAX_COORDINATE_MM:g} mm)")
     if scale != 1.0:
         tri *= scale
     check_mesh(tri, path, scale, params)

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..checks import number
-from ..errors import SurfaceError
+from ..errors import SurfaceError, reason
 from ..fileio import max_input_bytes, open_input, too_large
 from ..limits import POSITION_MM
 
@@ -149,8 +149,10 @@ def _read_npy(fh, where: str, available: int, limit: int) -> np.ndarray:
         version = np.lib.format.read_magic(fh)
         reader = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
         shape, fortran, dtype = reader(fh)
-    except (ValueError, EOFError, OSError) as exc:
-        raise SurfaceError(f"cannot read {where}: not a .npy array ({str(exc)[:200]})") from None
+    except MemoryError:
+        raise
+    except Exception as exc:  # numpy's header parser: ValueError, and SyntaxError or TokenError on a NUL byte
+        raise SurfaceError(f"cannot read {where}: not a .npy array ({reason(exc)[:200]})") from None
     _check_dtype(dtype, where)
     count = math.prod(shape)
     if count * 8 > limit:

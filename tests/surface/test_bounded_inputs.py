@@ -5,6 +5,7 @@ limits are lowered (``NOZZLEPATH_MAX_INPUT_MB``, the free memory) instead."""
 
 from __future__ import annotations
 
+import io
 import os
 import zipfile
 
@@ -222,3 +223,26 @@ def test_the_address_space_limit_counts_as_free_memory(monkeypatch):
         nozzlepath.memory.require_memory(1, "one byte", "try less")
     monkeypatch.setattr(resource, "getrlimit", lambda which: (resource.RLIM_INFINITY,) * 2)
     assert nozzlepath.memory.address_space_left_bytes() is None
+
+
+@pytest.mark.parametrize("units", [None, "m"])
+def test_a_mesh_with_a_coordinate_beyond_any_part_is_refused_without_a_warning(tmp_path, units):
+    path = tmp_path / "far.obj"
+    path.write_bytes(b"v 1e308 0 0\nv 0 4 0\nv 4 0 0\nv 0 0 4\nf 1 2 3\nf 2 3 4\n")
+    with pytest.raises(SurfaceError, match=r"far.obj: a vertex coordinate of 1e\+308 mm|far.obj: a vertex coordinate "
+                                           r"of inf mm"):
+        read_mesh(path, units=units)
+    path.write_bytes(b"v 1e6 0 0\nv 0 4 0\nv 4 0 0\nv 0 0 4\nf 1 2 3\nf 2 3 4\n")  # 1 km: a unit slip, its hint
+    with pytest.raises(SurfaceError, match="larger than any printer"):
+        read_mesh(path)
+
+
+def test_a_npy_header_with_a_nul_byte_is_a_surface_error(tmp_path):
+    buf = io.BytesIO()
+    np.save(buf, np.ones((4, 4)))
+    raw = bytearray(buf.getvalue())
+    raw[raw.index(b"{")] = 0  # a NUL for the header's brace: numpy's parser raises SyntaxError (TokenError)
+    path = tmp_path / "nul.npy"
+    path.write_bytes(bytes(raw))
+    with pytest.raises(SurfaceError, match=r"cannot read .*nul.npy: not a .npy array"):
+        load_surface(path)

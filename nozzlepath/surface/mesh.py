@@ -20,10 +20,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..checks import number, xy_pair
-from ..errors import ParameterError, SurfaceError, SurfaceWarning, reason
+from ..errors import InputError, ParameterError, SurfaceError, SurfaceWarning, reason
 from ..fileio import MAX_INPUT_ENV, max_input_bytes, read_input
 from ..limits import POSITION_MM
 from ..memory import GRID_BYTES_PER_NODE, MESH_BYTES_PER_FILE_BYTE, MESH_BYTES_PER_STL_TRIANGLE, require_memory
+from .stl import STL_RECORD
 from .zmap import DEFAULT_SPACING_MM, ZMap, validate_spacing
 
 MESH_SUFFIXES = {".stl": "stl", ".3mf": "3mf", ".obj": "obj", ".ply": "ply", ".off": "off"}
@@ -238,6 +239,11 @@ def read_mesh(path, *, units: str | None = None, params: MeshParams | None = Non
     if kind == "obj":
         _check_obj_indices(path, data)
     _require_parse_memory(path, data, kind)
+    if params is not None and kind == "stl" and len(data) == 84 + STL_RECORD.itemsize * int.from_bytes(data[80:84],
+                                                                                                      "little"):
+        # a binary STL's grid from its records as they lie in the file, before trimesh copies them
+        with np.errstate(invalid="ignore", over="ignore"):
+            check_mesh_grid(np.frombuffer(data, STL_RECORD, offset=84)["vertices"], params, UNITS_MM[units or "mm"])
     file_units = None
     try:
         if kind == "stl":  # trimesh's STL reader without a Trimesh object (no caches, no hashing: 1 M triangles)
@@ -291,11 +297,13 @@ def _triangles(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return vertices[faces]
 
 
-def _any_area(tri: np.ndarray, chunk: int = 65536) -> bool:
-    """Whether any triangle has a nonzero cross product of its edges (chunks: usually the first decides)."""
+def _any_area(tri: np.ndarray, chunk: int = 65536, *, seen_from_above: bool = False) -> bool:
+    """Whether any triangle has a nonzero cross product of its edges (chunks: usually the first decides);
+    ``seen_from_above``: its z component only, an area in plan view (a vertical triangle has none)."""
     for k in range(0, len(tri), chunk):
         t = tri[k:k + chunk]
-        if np.any(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]) != 0):
+        c = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+        if np.any((c[:, 2] if seen_from_above else c) != 0):
             return True
     return False
 
@@ -315,13 +323,25 @@ def check_mesh(tri: np.ndarray, name: str, scale: float = 1.0, params: MeshParam
                            f"than any printer ({MAX_PART_MM:g} mm): the file is probably in other units: "
                            f"{_unit_hint(size, scale)}")
     if params is not None:
-        rlo, rhi = _rotated_bounds(tri, params.rotate_x_deg, params.rotate_y_deg)
-        h = params.spacing_mm
-        check_grid_size(len(grid_nodes(rlo[1], rhi[1], h)), len(grid_nodes(rlo[0], rhi[0], h)), h)
+        check_mesh_grid(tri, params)
     n_open = open_edge_count(tri)
     if n_open:
         warnings.warn(f"{name}: the mesh has {n_open} open edges (not watertight); its top envelope is still "
                       f"taken where triangles cover the grid", SurfaceWarning, stacklevel=3)
+
+
+def check_mesh_grid(tri: np.ndarray, params: MeshParams, scale: float = 1.0) -> None:
+    """:func:`check_grid_size` of the Z-map grid of the triangles (in file units, ``scale`` mm each: any float
+    array, a view of a binary STL's records too) rotated by ``params``. Nothing where there is no triangle, a
+    coordinate is not finite or the part is larger than ``MAX_PART_MM``: :func:`read_mesh` and :func:`check_mesh`
+    refuse those, naming the units that fit."""
+    if len(tri) == 0:
+        return
+    rlo, rhi = _rotated_bounds(tri, params.rotate_x_deg, params.rotate_y_deg)
+    rlo, rhi = rlo * scale, rhi * scale
+    if np.isfinite(rlo).all() and np.isfinite(rhi).all() and np.max(rhi - rlo) <= MAX_PART_MM:
+        h = params.spacing_mm
+        check_grid_size(len(grid_nodes(rlo[1], rhi[1], h)), len(grid_nodes(rlo[0], rhi[0], h)), h)
 
 
 def open_edge_count(tri: np.ndarray) -> int:
@@ -402,12 +422,19 @@ def _envelope_grid(tri: np.ndarray, lo: np.ndarray, hi: np.ndarray, h: float) ->
 
 
 def _working_spacing(tri: np.ndarray, lo: np.ndarray, hi: np.ndarray, h: float) -> float | None:
-    """The largest h / 2^k (k <= 20) at which the top envelope has a cell of material, or None."""
+    """The largest h / 2^k (k <= 20) at which the top envelope has a cell of material, or None (at once where the
+    part is flat in plan view: every triangle vertical, or no extent in x or y)."""
+    if np.min(hi[:2] - lo[:2]) <= 0 or not _any_area(tri, seen_from_above=True):
+        return None
     for k in range(1, 21):
         s = h / 2**k
         if (math.floor((hi[0] - lo[0]) / s) + 1) * (math.floor((hi[1] - lo[1]) / s) + 1) > MAX_GRID_NODES:
             return None
-        if _has_area(_envelope_grid(tri, lo, hi, s)):
+        try:
+            z = _envelope_grid(tri, lo, hi, s)
+        except InputError:  # a grid the free memory cannot hold: finer ones give no hint
+            return None
+        if _has_area(z):
             return s
     return None
 

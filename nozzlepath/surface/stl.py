@@ -16,7 +16,8 @@ from ..fileio import write_bytes_atomic
 from .zmap import ZMap
 
 _STL_HEADER = b"nozzlepath Z-map solid".ljust(80, b" ")
-_STL_RECORD = np.dtype([("normal", "<f4", (3,)), ("vertices", "<f4", (3, 3)), ("attr", "<u2")])
+#: One triangle of a binary STL: normal, three vertices (float32, little-endian), attribute bytes.
+STL_RECORD = np.dtype([("normal", "<f4", (3,)), ("vertices", "<f4", (3, 3)), ("attr", "<u2")])
 
 
 def zmap_solid_triangles(zmap: ZMap, bottom_mm: float) -> np.ndarray:
@@ -79,7 +80,7 @@ def stl_bytes(triangles) -> bytes:
     n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     norm = np.linalg.norm(n, axis=1, keepdims=True)
     n = np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)
-    rec = np.zeros(tri.shape[0], dtype=_STL_RECORD)
+    rec = np.zeros(tri.shape[0], dtype=STL_RECORD)
     rec["normal"] = n
     rec["vertices"] = tri
     return _STL_HEADER + np.uint32(tri.shape[0]).tobytes() + rec.tobytes()

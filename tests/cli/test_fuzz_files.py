@@ -205,49 +205,38 @@ def _kernels_loaded(surface):
         assert main(["simulate", gcode, "--surface", str(surface), "--spacing", "0.5", "--quiet"]) == 0
 
 
-@FILES
-@given(data=st.data())
-@pytest.mark.parametrize("suffix", [s for s in SEEDS if s not in (".gcode", ".toml")])
-def test_a_hostile_surface_file_is_read_or_refused_naming_it(suffix, data):
-    content = data.draw(hostile(suffix))
+def _run_file(content: bytes, name: str, argv) -> None:
+    """Write ``content`` as ``name`` in a fresh folder, run ``argv(path, out folder)`` and check the contract."""
     with tempfile.TemporaryDirectory() as folder:
-        name = "in" + (suffix if suffix.startswith(".") else "." + suffix.split(".", 1)[1])
         path = os.path.join(folder, name)
         with open(path, "wb") as fh:
             fh.write(content)
         out = os.path.join(folder, "out")
         os.mkdir(out)
-        code, err, written = _run(["zmap", path, "--spacing", "0.5", "-o", os.path.join(out, "o.npz")], out)
+        code, err, written = _run(argv(path, out), out)
     _holds(code, err, written, name)
 
 
 @FILES
 @given(data=st.data())
+@pytest.mark.parametrize("suffix", [s for s in SEEDS if s not in (".gcode", ".toml")])
+def test_a_hostile_surface_file_is_read_or_refused_naming_it(suffix, data):
+    name = "in" + (suffix if suffix.startswith(".") else "." + suffix.split(".", 1)[1])
+    _run_file(data.draw(hostile(suffix)), name,
+              lambda path, out: ["zmap", path, "--spacing", "0.5", "-o", os.path.join(out, "o.npz")])
+
+
+@FILES
+@given(data=st.data())
 def test_a_hostile_gcode_file_is_simulated_or_refused_naming_it(surface, data):
-    content = data.draw(hostile(".gcode"))
-    with tempfile.TemporaryDirectory() as folder:
-        path = os.path.join(folder, "g.gcode")
-        with open(path, "wb") as fh:
-            fh.write(content)
-        out = os.path.join(folder, "out")
-        os.mkdir(out)
-        code, err, written = _run(["simulate", path, "--surface", str(surface), "--spacing", "0.5", "--quiet",
-                                   "--json", os.path.join(out, "r.json")], out)
-    if code == 2 and "no move lays a bead" in err:  # a mutation that leaves nothing to simulate: named too
-        assert "g.gcode" in err
-    _holds(code, err, written, "g.gcode")
+    _run_file(data.draw(hostile(".gcode")), "g.gcode",
+              lambda path, out: ["simulate", path, "--surface", str(surface), "--spacing", "0.5", "--quiet", "--json",
+                                 os.path.join(out, "r.json")])
 
 
 @FILES
 @given(data=st.data())
 def test_a_hostile_printer_profile_is_used_or_refused_naming_it(surface, data):
-    content = data.draw(hostile(".toml"))
-    with tempfile.TemporaryDirectory() as folder:
-        path = os.path.join(folder, "p.toml")
-        with open(path, "wb") as fh:
-            fh.write(content)
-        out = os.path.join(folder, "out")
-        os.mkdir(out)
-        code, err, written = _run(["plan", str(surface), "--spacing", "0.5", "--printer", path, "--quiet",
-                                   "--allow-unprintable", "-o", os.path.join(out, "o.gcode")], out)
-    _holds(code, err, written, "p.toml")
+    _run_file(data.draw(hostile(".toml")), "p.toml",
+              lambda path, out: ["plan", str(surface), "--spacing", "0.5", "--printer", path, "--quiet",
+                                 "--allow-unprintable", "-o", os.path.join(out, "o.gcode")])

@@ -246,3 +246,62 @@ def test_a_npy_header_with_a_nul_byte_is_a_surface_error(tmp_path):
     path.write_bytes(bytes(raw))
     with pytest.raises(SurfaceError, match=r"cannot read .*nul.npy: not a .npy array"):
         load_surface(path)
+
+
+def _counting_envelopes(monkeypatch):
+    calls = []
+    real = nozzlepath.surface.mesh.top_envelope
+
+    def counted(tri, xs, ys, spacing_mm):
+        calls.append(len(xs) * len(ys))
+        return real(tri, xs, ys, spacing_mm)
+
+    monkeypatch.setattr(nozzlepath.surface.mesh, "top_envelope", counted)
+    return calls
+
+
+@pytest.mark.filterwarnings("ignore::nozzlepath.errors.SurfaceWarning")  # open edges
+def test_a_vertical_mesh_is_refused_without_searching_finer_grids(tmp_path, monkeypatch):
+    # Two vertical triangles (a 10 x 10 mm wall in the XZ plane): 50 s of finer and finer envelopes before.
+    wall = np.array([[[0, 0, 0], [10, 0, 0], [10, 0, 10]], [[0, 0, 0], [10, 0, 10], [0, 0, 10]]], float)
+    path = tmp_path / "wall.stl"
+    path.write_bytes(stl_bytes(wall))
+    calls = _counting_envelopes(monkeypatch)
+    with pytest.raises(SurfaceError, match="no finer spacing gives it one"):
+        load_surface(path)
+    assert calls == [101]  # the one grid asked for, 101 x 1 nodes
+
+
+@pytest.mark.filterwarnings("ignore::nozzlepath.errors.SurfaceWarning")
+def test_the_finer_spacing_hint_stops_at_the_free_memory(tmp_path, monkeypatch):
+    # A sliver 1e-4 mm wide: a finer grid would have area, but none of them fits the free memory set here.
+    sliver = np.array([[[0, 0, 1], [10, 0, 1], [10, 1e-4, 1]]], float)
+    path = tmp_path / "sliver.stl"
+    path.write_bytes(stl_bytes(sliver))
+    with pytest.raises(SurfaceError, match="would work"):
+        load_surface(path)
+    calls = _counting_envelopes(monkeypatch)
+    monkeypatch.setattr(nozzlepath.memory, "free_memory_bytes",
+                        lambda: 201 * 1 * nozzlepath.memory.GRID_BYTES_PER_NODE + 1)
+    with pytest.raises(SurfaceError, match="no finer spacing gives it one"):
+        load_surface(path, spacing_mm=0.1)
+    assert calls == [101, 201]
+
+
+@pytest.mark.parametrize("rotate", [0.0, 90.0])
+def test_a_binary_stl_grid_is_checked_from_its_records_before_parsing(tmp_path, monkeypatch, capsys, rotate):
+    import trimesh
+
+    path = tetra_stl(tmp_path / "t.stl")
+
+    def never(*args, **kwargs):
+        raise AssertionError("parsed before the grid was checked")
+
+    monkeypatch.setattr(trimesh.exchange.stl, "load_stl", never)
+    argv = ["zmap", str(path), "--spacing", "0.001", "--rotate-x", str(rotate), "-o", str(tmp_path / "o.npz")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "the grid would be 10001 x 10001 = 100,020,001 nodes at 0.001 mm" in err, err
+    # In micrometres the part is 0.01 mm wide: 11 x 11 nodes pass the check and the reader runs (here: refuses)
+    assert main(argv[:4] + ["--units", "um"] + argv[4:]) == 2
+    assert "parsed before the grid was checked" in capsys.readouterr().err

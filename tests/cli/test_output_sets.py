@@ -128,7 +128,7 @@ def test_slice_killed_between_its_renames_leaves_no_gcode(tmp_path, monkeypatch)
     (tmp_path / "o.gcode").write_text("an older slice")
     argv = ["slice", "s.npy", "--spacing", "0.4", "-o", "o.gcode", "--json", "r.json", "--quiet"]
     r = subprocess.run([sys.executable, "-c", script, *argv], cwd=tmp_path, capture_output=True, text=True,
-                       timeout=300)
+                       env=dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path)), timeout=300)  # this checkout
     assert r.returncode == -signal.SIGKILL, r.stderr
     assert not (tmp_path / "o.gcode").exists()  # no primary: the reader knows the set is not whole
     assert json.loads((tmp_path / "r.json").read_text())["layers"] > 0  # whole, though without its G-code

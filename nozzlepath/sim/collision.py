@@ -194,11 +194,13 @@ def _deposit(pyr, offs, shapes, nx, seg, width, height, prev_dir, next_dir, h, c
         ja = max(int(math.ceil((xa - half) / h)) - 1, j0)  # a node of slack each side for the rounding
         jb = min(int(math.floor((xb + half) / h)) + 1, j1)
         if jb >= ja:
-            _deposit_window(pyr, offs, shapes, nx, seg, width, height, prev_dir, next_dir, h, column, ia, ib, ja, jb)
+            _deposit_window(pyr, offs, shapes, nx, seg, width, height, prev_dir, next_dir, h, column, face_seg, face_r,
+                            ia, ib, ja, jb)
 
 
 @numba.njit(cache=True)
-def _deposit_window(pyr, offs, shapes, nx, seg, width, height, prev_dir, next_dir, h, column, i0, i1, j0, j1):
+def _deposit_window(pyr, offs, shapes, nx, seg, width, height, prev_dir, next_dir, h, column, face_seg, face_r, i0, i1,
+                    j0, j1):
     """:func:`_deposit` over the nodes of rows i0..i1 and columns j0..j1 (a window the bead may cover)."""
     x0, y0, z0, x1, y1, z1 = seg[0, 0], seg[0, 1], seg[0, 2], seg[0, 3], seg[0, 4], seg[0, 5]
     hb = height[0]

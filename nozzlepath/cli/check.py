@@ -26,13 +26,13 @@ def add_parser(sub):
         "check",
         help="printability check: unreachable area, largest gap, limiting nozzle part, nozzle that would do",
         description="Exit 0 if the head leaves the whole surface within --tol (its tip face, cone and every part "
-                    "above them: the head of --printer unless --toolhead or --nozzle says otherwise), 3 if not.",
+                    "above them: --toolhead printer checks the head of --printer), 3 if not.",
     )
     add_surface_args(p)
     add_nozzle_args(p)
     p.add_argument("--printer", metavar="NAME|FILE.toml|none",
-                   help=f"printer whose toolhead is checked: a built-in one ({', '.join(builtin_names())}; default "
-                        f"{DEFAULT_PRINTER}), a TOML profile, or 'none' for the nozzle flags alone (the point tip)")
+                   help=f"printer whose head --toolhead printer checks: a built-in one ({', '.join(builtin_names())};"
+                        f" default {DEFAULT_PRINTER}) or a TOML profile")
     p.add_argument("--tol", type=float, default=DEFAULT_TOL_MM, metavar="MM",
                    help=f"largest allowed gap between tip and surface (default {DEFAULT_TOL_MM})")
     p.add_argument("--json", metavar="REPORT", help="write the report as JSON")

@@ -59,9 +59,8 @@ def add_nozzle_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--toolhead", metavar="NAME|FILE.toml|printer|none",
                    help="a whole toolhead instead of --nozzle: a TOML file with a [toolhead] table, a built-in "
                         "printer's head (ender3, mk3s, ...), 'printer' for the head of --printer, or 'none' for the "
-                        "nozzle flags alone (the paper's point tip); the nozzle flags override it (default: the head "
-                        "of --printer where the verb takes one, so --printer none gives the point tip; docs: "
-                        "toolheads)")
+                        "nozzle flags alone; the nozzle flags override it (default: none, the paper's point tip; "
+                        "docs: toolheads, hybrid)")
     g.add_argument("--tip-diameter", type=float, metavar="MM", help="flat tip face diameter (default 0 = point tip)")
     g.add_argument("--half-angle", type=float, metavar="DEG", help="cone half-angle from the nozzle axis (default 40)")
     g.add_argument("--cone-height", type=float, metavar="MM", help="cone height above the tip (default 2.0)")
@@ -109,22 +108,17 @@ def add_report_args(p: argparse.ArgumentParser, *, json_help: str, plot_help: st
 
 
 def toolhead_from_args(args) -> Nozzle | None:
-    """The head ``--toolhead`` names; where it is not given, the head of ``--printer`` (for a verb that takes it,
-    unless ``--nozzle`` is given); None for the nozzle flags alone (``--printer none``, ``--toolhead none``).
-    NozzleError naming the flag."""
+    """The head ``--toolhead`` names; None for the nozzle flags alone (not given, or ``--toolhead none``).
+    NozzleError naming the flag.
+
+    The printer's head is not yet the default: with a flat tip face the planner's descending runs leave end caps
+    that later runs press into, which the self-check refuses (docs: hybrid), so the default stays the point tip.
+    """
     from ..cspace.toolhead import load_toolhead
     from ..gcode.printer import builtin_names, builtin_printer, resolve_printer
 
     spec = getattr(args, "toolhead", None)
-    if spec is None:
-        if not hasattr(args, "printer") or args.nozzle:
-            return None
-        try:
-            printer = resolve_printer(args.printer)
-        except (NozzleError, ParameterError) as exc:
-            raise NozzleError(f"--printer: {exc}") from None
-        return None if printer is None else printer.toolhead
-    if spec == "none":
+    if spec is None or spec == "none":
         return None
 
     if args.nozzle:

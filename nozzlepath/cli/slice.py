@@ -237,8 +237,9 @@ def slice_from_args(args, printer, params: SliceParams, machine: MachineParams) 
         raise CollisionError(
             f"the self-check of the sliced file found {check['collisions']} moves pressing into material printed "
             f"before them with the head {nozzle.name or 'of the nozzle flags'!r} (worst {w['penetration_mm']:.3f} "
-            f"mm, a {w['kind']} move, G-code line {w['line']}); no file was written. This is a planner bug: please "
-            "report it with the command and the surface", check)
+            f"mm, a {w['kind']} move{' by the ' + w['part'] if w.get('part') else ''}, G-code line {w['line']}); "
+            "no file was written: a file that presses the head into the part must not be printed (docs: hybrid, "
+            "'What is left', for the cases the planner does not yet avoid)", check)
     require_finite_report(report, "--feed, --travel-feed, --retract, --z-hop")
     return Sliced(part=part, zmap=zmap, text=rendered.text, report=report, nozzle=nozzle)
 

@@ -87,15 +87,16 @@ def test_check_exit_codes_json_and_plot(tmp_path, shared):
     assert r.returncode == 0 and "printable: yes" in r.stdout
 
 
-def test_check_uses_the_printers_head_by_default_and_names_it(tmp_path, shared):
+def test_check_of_the_printers_head_names_it_and_its_limiting_part(tmp_path, shared):
     np.save(tmp_path / "peaks.npy", shared("peaks")[::2, ::2])
     rep = tmp_path / "r.json"
-    r = run("check", tmp_path / "peaks.npy", "--spacing", 0.2, "--json", rep, "--printer", "ender3")
+    r = run("check", tmp_path / "peaks.npy", "--spacing", 0.2, "--json", rep, "--printer", "ender3", "--toolhead",
+            "printer")
     assert r.returncode == 3 and "head: Creality Ender-3 stock hotend and shroud: tip face 1 mm" in r.stdout
     d = json.loads(rep.read_text())
     assert d["toolhead"]["name"] == "Creality Ender-3 stock hotend and shroud"
     assert d["limiting_part"] in {p["name"] for p in d["toolhead"]["parts"]}
-    r = run("check", tmp_path / "peaks.npy", "--spacing", 0.2, "--printer", "ender3", "--toolhead", "none")
+    r = run("check", tmp_path / "peaks.npy", "--spacing", 0.2, "--printer", "ender3")  # the default: the point tip
     assert "head: nozzle: point tip" in r.stdout
 
 

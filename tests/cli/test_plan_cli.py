@@ -37,11 +37,11 @@ def test_shared_surfaces_plan(tmp_path, shared, capsys, name):
     assert "planned" in capsys.readouterr().out
 
 
-def test_the_printers_head_is_the_default_and_its_refusal_names_the_part(tmp_path, shared, capsys):
+def test_the_printers_head_refuses_the_dome_naming_the_part(tmp_path, shared, capsys):
     out, rep = tmp_path / "dome.gcode", tmp_path / "dome.json"
     # The shared dome's corners fall 7 mm: the ender3's sock and block cannot follow the tip down there.
-    assert main(["plan", shared_path(shared, "dome"), "--printer", "ender3", "-o", str(out), "--json", str(rep),
-                 "--quiet"]) == 3
+    assert main(["plan", shared_path(shared, "dome"), "--printer", "ender3", "--toolhead", "printer", "-o", str(out),
+                 "--json", str(rep), "--quiet"]) == 3
     err = capsys.readouterr().err
     assert "silicone sock" in err and not out.exists() and not rep.exists()
 

@@ -102,3 +102,17 @@ def test_fall_line_ends_side_by_side_are_linked_only_where_the_link_climbs():
     for y, n_runs in ((7.2, 1), (9.2, 2)):  # the same pair inside the fill and outside it
         pair = [_run(_on(zm, [8.0, 5.0], y)), _run(_on(zm, [5.0, 2.0], y + 0.3))]
         assert len(link_runs(pair, nls, rule, fill, tol_mm=TOL, max_link_mm=0.45)) == n_runs
+
+
+def test_a_segment_without_xy_motion_lays_no_bead_and_riding_over_it_does_not_fail():
+    zm = _plane()
+    pts = _on(zm, [2.0, 3.0, 3.0, 4.0], 5.0)
+    pts[2, 2] += 0.05  # a lift in place inside the run (a raised chain's step): no XY motion
+    run = _run(pts)
+    beads = laid_beads(run, zm.origin_mm, 1.75)
+    assert beads.move.size == 2 and np.all(np.hypot(*(beads.end_mm - beads.start_mm)[:, :2].T) > 0)
+    flat = laid_beads(_run(_on(zm, [2.0, 3.0, 4.0], 5.0)), zm.origin_mm, 1.75)
+    assert beads.height_mm[0] == flat.height_mm[0] and np.all(beads.height_mm > 0)
+    # a later run beside it is searched against those beads without a ZeroDivisionError (the bunny's traceback)
+    out, _ = ride_laid([run, _run(_on(zm, [2.0, 4.0], 5.35))], zm, Nozzle(tip_diameter_mm=1.0), TOL, 0.05)
+    assert len(out) == 2

@@ -47,12 +47,19 @@ RAISE_STEP_MM = 0.05
 
 
 def laid_beads(run: Run, origin_mm, filament_diameter_mm: float) -> Beads:
-    """The beads the simulator reads back for ``run``: its width, the height its filament per 3-D mm makes."""
+    """The beads the simulator reads back for ``run``: its width, the height its filament per 3-D mm makes.
+
+    A segment without XY motion lays no bead (as the simulator reads a move back); the run's beads go on from
+    the next point that moves.
+    """
     seg = run.segment_mm
     area = run.filament_mm(filament_diameter_mm) * (math.pi / 4.0 * filament_diameter_mm**2) / np.maximum(seg, 1e-12)
     w = np.full(seg.shape, run.width_mm)
     height = bead_height_mm(np.minimum(area, max_bead_area_mm2(w)), w)
-    beads = run_beads(np.asarray(run.points, float) - np.array([*origin_mm, 0.0]), w, height)
+    p = np.asarray(run.points, float)
+    moves = np.any(p[1:, :2] != p[:-1, :2], axis=1)
+    p = p[np.concatenate(([True], moves))]
+    beads = run_beads(p - np.array([*origin_mm, 0.0]), w[moves], height[moves])
     return dataclasses.replace(beads, height_source="volume")
 
 

@@ -256,8 +256,10 @@ def header_lines(toolpath, m: MachineParams) -> list[str]:
     n_shells = f"{len(shells)} non-planar shell{'' if len(shells) == 1 else 's'}"
     what = (f"whole part: {len(layers)} planar layers under {n_shells}" if layers
             else "non-planar top layer" if len(shells) == 1 else n_shells)
+    # Where grid node (0, 0) is written: the offset taken to the G-code's lattice, as the writer places the points.
+    placed = tuple(float(toolpath.origin_mm[k] + on_lattice(m.offset_mm[k] - toolpath.origin_mm[k])) for k in (0, 1))
     return [f"; nozzlepath {__version__}: {what}, {len(toolpath.passes)} extruding runs, {_n_points(toolpath)} points",
-            placement_comment(m.offset_mm, m.z_offset_mm)]
+            placement_comment(placed, m.z_offset_mm)]
 
 
 def _bare(toolpath, m: MachineParams) -> str:

@@ -305,7 +305,8 @@ def test_bad_parts_are_failed_rows(tmp_path):
     pit[20, 20:22] = 0.2  # a pit no cone reaches into
     np.save(tmp_path / "pit.npy", pit)
     spec = tmp_path / "spec.toml"
-    spec.write_text('parts = ["good.npy", "garbage.npy", "below.npy", "pit.npy"]\nprinters = ["mk3s"]\n' + OPTIONS)
+    spec.write_text('parts = ["good.npy", "garbage.npy", "below.npy", "pit.npy"]\nprinters = ["mk3s"]\n'
+                    + OPTIONS.replace("[options]\n", "[options]\nrequire-conformal = true\n"))
     rows = nozzlepath.batch.run(spec, tmp_path / "out", engine="serial", progress=False)
     by_part = {r["part"]: r for r in rows}
     assert by_part["good.npy"]["status"] == "ok"
@@ -313,6 +314,7 @@ def test_bad_parts_are_failed_rows(tmp_path):
     assert garbage["status"] == "error" and "garbage.npy" in garbage["error"] and "not a .npy" in garbage["error"]
     assert str(tmp_path) not in garbage["error"] and "nozzlepath-batch-" not in garbage["error"]  # the spec's name
     assert below["status"] == "error" and "bed" in below["error"]
+    # A pit the cone cannot enter: refused as unprintable where conformal is required (sliced hybrid otherwise).
     assert pit["status"] == "unprintable" and "cannot reach" in pit["error"]
     for r in (garbage, below, pit):
         assert r["print_time_s"] is None and r["collisions"] is None

@@ -177,7 +177,10 @@ def _run(argv, out):
 
 
 def _holds(code, err, written, name):
-    assert code in (0, 2), (code, err)
+    # 0 done, 2 refused; simulate's 5: a file whose beads miss most of the part, said in a warning naming the file
+    assert code in (0, 2, 5), (code, err)
+    if code == 5:
+        assert "do not line up" in err, err
     assert "Traceback" not in err and len(err) < 2000, err
     if code == 2:
         assert written == [], (written, err)
@@ -202,7 +205,8 @@ def _kernels_loaded(surface):
         gcode = os.path.join(out, "g.gcode")
         with open(gcode, "wb") as fh:
             fh.write(GCODE)
-        assert main(["simulate", gcode, "--surface", str(surface), "--spacing", "0.5", "--quiet"]) == 0
+        assert main(["simulate", gcode, "--surface", str(surface), "--spacing", "0.5", "--quiet",
+                     "--offset", "0,0"]) in (0, 5)  # the kernels loaded either way; the beads cover a corner
 
 
 def _run_file(content: bytes, name: str, argv) -> None:

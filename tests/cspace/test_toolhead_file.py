@@ -118,11 +118,13 @@ def test_bad_toolhead_flags_exit_2(tmp_path):
     z = tmp_path / "z.npy"
     np.save(z, np.zeros((5, 5)))
     for args, text in ((("--toolhead", "nope"), "'nope' is no built-in printer"),
-                       (("--toolhead", "printer"), "this verb does not take"),
+                       (("--toolhead", "printer", "--printer", "none"), "--printer none"),
                        (("--toolhead", "mk3s", "--nozzle", tmp_path / "n.toml"), "not both"),
                        (("--toolhead", tmp_path / "missing.toml"), "missing.toml")):
         r = run("check", z, *args)
         assert r.returncode == 2 and text in r.stderr, r.stderr
+    r = run("ito", z, "-o", tmp_path / "i.npy", "--toolhead", "printer")  # ito takes no --printer
+    assert r.returncode == 2 and "this verb does not take" in r.stderr and not (tmp_path / "i.npy").exists()
     r = run("plan", z, "-o", tmp_path / "a.gcode", "--toolhead", "printer", "--printer", "none")
     assert r.returncode == 2 and "--printer none" in r.stderr and not (tmp_path / "a.gcode").exists()
 

@@ -327,15 +327,16 @@ def test_cli_reports_collisions_in_text_and_json(tmp_path, capsys):
     surface = tmp_path / "s.npy"
     np.save(surface, np.zeros((101, 101)))
     report = tmp_path / "r.json"
+    # A few moves over a 10 mm grid: the coverage warning's exit 5 (the report is written all the same).
     assert main(["simulate", str(g), "--surface", str(surface), "--bead-width", "0.45", "--json", str(report),
-                 "--quiet"]) == 0
+                 "--quiet"]) == 5
     out = capsys.readouterr().out
     assert "collisions: 1 moves" in out and f"line {hit}" in out
     data = json.loads(report.read_text())
     assert data["collisions"]["worst"]["line"] == hit
     assert data["collisions"]["nozzle"]["half_angle"] == 40.0
     # the nozzle flags reach the check: a 10 deg cone clears nothing less
-    assert main(["simulate", str(g), "--surface", str(surface), "--half-angle", "10", "--quiet"]) == 0
+    assert main(["simulate", str(g), "--surface", str(surface), "--half-angle", "10", "--quiet"]) == 5
 
 
 @pytest.mark.parametrize("flag, value, message", [("--tol", "-1", "--tol must be"),

@@ -76,9 +76,9 @@ def test_planar_layers_round_to_the_nearest_top(s, layer, first):
     count = int(stair.layer_count(np.array([s]), tops, planar)[0])
     if s < first / 2:
         assert count == 0 and floor == 0.0
-    else:
+    else:  # S between the midpoints of the top layer and of the next: the nearest layer top
         h = first if count == 1 else layer
-        assert -0.5 * h - 1e-9 <= floor - s <= 0.5 * h + 1e-9
+        assert floor - s <= 0.5 * h + 1e-9 and s - floor <= 0.5 * layer + 1e-9
     # The field agrees with the count: layer k printed iff k < count.
     for k in range(len(tops)):
         assert (stair.layer_field(np.array([s]), tops, k, planar)[0] >= 0) == (k < count)

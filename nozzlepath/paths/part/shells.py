@@ -237,8 +237,7 @@ def drape(nls: NLSurface, xy_mm: np.ndarray, tol_mm: float, step_mm: float) -> l
 
 def shell_runs(rasters, rings, nls: NLSurface, rule: BeadRule, fill_area, *, width_mm: float, spacing_mm: float,
                tol_mm: float, feature: str, start_xy) -> list[Run]:
-    """Runs of one shell: its perimeters (``rings``: XY loops, last point = first, or open pieces of loops, draped on
-    ``nls``), then the planner's ``rasters``.
+    """Runs of one shell: its perimeters (``rings``: XY loops, draped on ``nls``), then the planner's ``rasters``.
 
     ``rasters`` are the planner's NL-polylines (its passes' points), clipped to ``fill_area``;
     everything is cut by :func:`split_lines` where the bead under it changes. ``spacing_mm`` is the
@@ -248,14 +247,10 @@ def shell_runs(rasters, rings, nls: NLSurface, rule: BeadRule, fill_area, *, wid
     runs = []
     pos = np.asarray(start_xy, dtype=float)
     for xy in rings:
-        if np.array_equal(xy[0], xy[-1]):  # a loop: entered at its point nearest the nozzle
-            ring = xy[:-1]
-            k = int(np.argmin(np.hypot(ring[:, 0] - pos[0], ring[:, 1] - pos[1])))
-            ring = np.roll(ring, -k, axis=0)
-            ring = np.vstack((ring, ring[:1]))
-        else:  # a piece of a loop: entered at its end nearer the nozzle
-            near_end = np.hypot(*(xy[-1] - pos)) < np.hypot(*(xy[0] - pos))
-            ring = xy[::-1] if near_end else xy
+        ring = xy[:-1]
+        k = int(np.argmin(np.hypot(ring[:, 0] - pos[0], ring[:, 1] - pos[1])))
+        ring = np.roll(ring, -k, axis=0)
+        ring = np.vstack((ring, ring[:1]))
         for split in split_lines(drape(nls, ring, tol_mm, step_mm=1.0), rule, sample):
             for q, h in split:
                 runs.append(Run(q, h, width_mm, spacing_mm, "skin_perimeter", layer=-1, shell=rule.shell))

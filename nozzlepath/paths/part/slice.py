@@ -36,7 +36,7 @@ from .body import Staircase, infill_area, layer_runs, perimeter_rings, planar_tr
 from .laid import ride_laid
 from .regions import TopRegions, top_regions
 from .runs import FEATURES, Run, polyline_mm
-from .shells import BeadRule, clip_polyline, link_runs, pick_schedule, shell_runs, shell_zmap
+from .shells import BeadRule, link_runs, pick_schedule, shell_runs, shell_zmap
 from .slice_params import TOP_PATTERNS as TOP_PATTERNS  # the parameter records live without kernels
 from .slice_params import SliceParams
 
@@ -203,14 +203,9 @@ def slice_part(zmap: ZMap, nozzle: Nozzle | None = None, params: SliceParams | N
         bar.update(1)
     tops = tops[:len(layers)]
 
-    outline = region(zmap, np.ones(zmap.shape))
+    outline = region(zmap, np.ones(zmap.shape) if planar is None else np.where(conformal, 1.0, -1.0))
     rings = [xy for poly in polygons(outline) for xy, _ in perimeter_rings(poly, lp.width_mm, lp.perimeters)]
     fill = infill_area(outline, lp.width_mm, lp.perimeters)
-    if planar is not None:  # the shells over the conformal region: its edge inside the part gets no perimeter
-        shelled = region(zmap, np.where(conformal, 1.0, -1.0))
-        rings = [q[:, :2] for xy in rings for q in clip_polyline(np.column_stack((xy, np.zeros(len(xy)))), shelled)
-                 if len(q) > 1]
-        fill = fill.intersection(shelled)
     clamped = raised = 0
     for j in range(1, n + 1):
         rule = BeadRule(zmap, stair, tops, j)

@@ -50,6 +50,7 @@ import json
 import os
 import platform
 import re
+import resource
 import shlex
 import shutil
 import subprocess
@@ -173,14 +174,22 @@ def measure(gcode_path, zmap, frame, printer: Printer, conformal) -> dict:
     }
 
 
-def run_slice(cmd) -> tuple[int, float, str]:
-    """(exit code, wall s, stderr) of ``cmd`` run from the repository root; exit code None past the timeout."""
-    t0 = time.perf_counter()
+def run_slice(cmd) -> tuple[int | None, float, float, str]:
+    """(exit code, wall s, CPU s, stderr) of ``cmd`` run from the repository root; exit code None past the
+    timeout (the command is killed)."""
+    t0, cpu0 = time.perf_counter(), children_cpu_s()
     try:
         done = subprocess.run(cmd, capture_output=True, text=True, timeout=SLICE_TIMEOUT_S, cwd=ROOT)
+        rc, stderr = done.returncode, done.stderr
     except subprocess.TimeoutExpired:
-        return None, time.perf_counter() - t0, f"no file after {SLICE_TIMEOUT_S} s (killed)"
-    return done.returncode, time.perf_counter() - t0, done.stderr
+        rc, stderr = None, f"no file after {SLICE_TIMEOUT_S} s (killed)"
+    return rc, time.perf_counter() - t0, children_cpu_s() - cpu0, stderr
+
+
+def children_cpu_s() -> float:
+    """User + system CPU seconds of this process's finished children."""
+    use = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return use.ru_utime + use.ru_stime
 
 
 def last_message(stderr: str) -> str:
@@ -233,8 +242,8 @@ def compare(part: Part, printer: Printer, rows, log):
     offset = ",".join(f"{v:.4f}" for v in part.frame.offset_mm)
     args = ["--printer", printer.name, "--offset", offset, "--quiet"]
     cmd = [sys.executable, "-m", "nozzlepath", "slice", part.path, "-o", g, "--json", report, *args]
-    rc, wall, stderr = run_slice(cmd)
-    row = dict(base, method=SLICE_METHOD, layer_mm=LAYER_MM, exit_code=rc, slice_s=wall,
+    rc, wall, cpu, stderr = run_slice(cmd)
+    row = dict(base, method=SLICE_METHOD, layer_mm=LAYER_MM, exit_code=rc, slice_s=wall, slice_cpu_s=cpu,
                conformal_share=share, regions_s=regions_s,
                command=shlex.join(["python", "-m", "nozzlepath", "slice", part.path, "-o", "OUT.gcode", *args]))
     if rc == 0:
@@ -262,6 +271,12 @@ def fmt(v, digits=4):
     return str(v)
 
 
+def slice_time(r) -> str:
+    """Wall seconds of the row's slicer command, with its CPU seconds where measured."""
+    cpu = r.get("slice_cpu_s")
+    return fmt(r.get("slice_s"), 0) + ("" if cpu is None else f" (CPU {cpu:.0f})")
+
+
 def met(ok: bool) -> str:
     return "met" if ok else "NOT met"
 
@@ -279,12 +294,12 @@ def verdicts(rows) -> list[str]:
             out.append(f"{label} nozzlepath slice not run.")
             continue
         if "error" in ours:
-            out.append(f"{label} exit 0 and 0 collisions NOT met: {ours['error']} ({ours['slice_s']:.0f} s); "
+            out.append(f"{label} exit 0 and 0 collisions NOT met: {ours['error']} ({slice_time(ours)} s); "
                        "every other target unmeasured.")
             continue
         clean = ours["self_check_collisions"] == 0 and ours["collisions"] == 0 and ours["slice_s"] < MINUTES_TARGET_S
-        parts = [f"exit 0 in {ours['slice_s'] / 60:.1f} min, self-check {ours['self_check_collisions']} and simulated "
-                 f"{ours['collisions']} collisions ({met(clean)})"]
+        parts = [f"exit 0 in {ours['slice_s'] / 60:.1f} min wall, self-check {ours['self_check_collisions']} and "
+                 f"simulated {ours['collisions']} collisions ({met(clean)})"]
         if name in SURFACE_TARGET_PARTS and fine and "error" not in fine:
             ref = fine["top_rms_mm"]
             ratio = ours["top_rms_mm"] / ref
@@ -315,7 +330,7 @@ def markdown(rows, versions, command) -> str:
     for r in rows:
         if "error" in r:
             lines.append(f"| {r['part']} | {r['printer']} | {r['method']} | {fmt(r.get('exit_code'))} | "
-                         f"{fmt(r.get('slice_s'), 0)} | {fmt(r.get('conformal_share'), 3)} | failed: {r['error']} "
+                         f"{slice_time(r)} | {fmt(r.get('conformal_share'), 3)} | failed: {r['error']} "
                          f"| | | | | {fmt(r.get('self_check_collisions'))} (self-check) | | |")
             continue
         c = r["conformal"]
@@ -323,7 +338,7 @@ def markdown(rows, versions, command) -> str:
         if r["method"] == SLICE_METHOD:
             coll += f" (self-check {r['self_check_collisions']})"
         lines.append(
-            f"| {r['part']} | {r['printer']} | {r['method']} | {r['exit_code']} | {fmt(r['slice_s'], 0)} | "
+            f"| {r['part']} | {r['printer']} | {r['method']} | {r['exit_code']} | {slice_time(r)} | "
             f"{fmt(r.get('conformal_share'), 3)} | {fmt(r['top_rms_mm'])} | {fmt(r['top_p99_mm'], 3)} | "
             f"{fmt(c['rms_mm'])} | {fmt(c['p99_mm'], 3)} | {r['print_time_s'] / 60:.1f} | {coll} | "
             f"{r['extruded_length_mm'] / 1000:.1f} | {r['extruding_moves']} / {r['moves']} |")

@@ -13,10 +13,11 @@ default 0.1 mm spacing), so both slicers print the same solid: PrusaSlicer slice
 (:func:`nozzlepath.surface.stl.write_zmap_stl`; a part whose envelope reaches the bed stands on a 0.01 mm base) at
 each ``--layers`` height with the body ``nozzlepath slice`` builds by default, as far as its CLI allows:
 ``--perimeters 2 --fill-density 15% --fill-pattern rectilinear --bottom-solid-layers 3`` (first layer 0.2 mm,
-everything else its defaults, ``--center 100,100``). ``nozzlepath slice PART --printer P`` runs with the printer's
-defaults (its head, its start and end code) and ``--offset`` putting the part where PrusaSlicer puts it; its exit
-code, wall time, conformal share (``top_regions``) and self-check collisions are recorded, and a refused file
-(exit 4: the self-check found collisions; or any other failure) is a row with the slicer's message.
+everything else its defaults, ``--center 100,100``). ``nozzlepath slice PART --printer P --toolhead printer``
+runs with the printer's defaults and head (its start and end code) and ``--offset`` putting the part where
+PrusaSlicer puts it; its exit code, wall and CPU time, conformal share (``top_regions``) and self-check collisions
+are recorded, and a refused file (exit 4: the self-check found collisions; or any other failure, a run past
+15 min included) is a row with the slicer's message.
 
 Every file of a printer is measured the same way, with that printer's head (``--printers``; ``none``: the paper's
 point tip, timed under the ``generic-marlin`` limits):
@@ -240,7 +241,8 @@ def compare(part: Part, printer: Printer, rows, log):
         if os.path.exists(f):
             os.remove(f)
     offset = ",".join(f"{v:.4f}" for v in part.frame.offset_mm)
-    args = ["--printer", printer.name, "--offset", offset, "--quiet"]
+    head = [] if printer.name == "none" else ["--toolhead", "printer"]
+    args = ["--printer", printer.name, *head, "--offset", offset, "--quiet"]
     cmd = [sys.executable, "-m", "nozzlepath", "slice", part.path, "-o", g, "--json", report, *args]
     rc, wall, cpu, stderr = run_slice(cmd)
     row = dict(base, method=SLICE_METHOD, layer_mm=LAYER_MM, exit_code=rc, slice_s=wall, slice_cpu_s=cpu,

@@ -1,0 +1,1 @@
+python experiments/compare_whole_part.py --printers ender3

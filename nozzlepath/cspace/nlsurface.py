@@ -20,6 +20,7 @@ import numpy as np
 from ..surface.zmap import ZMap
 from ..tolerances import GRID_EDGE_EPS
 from ._certify import certify
+from .face import disc_extreme
 from .nozzle import Nozzle
 from .pyramid import build_pyramids, envelope_height, kernel_params, search_grid, search_points, search_segment
 
@@ -99,11 +100,21 @@ def bilinear(grid: np.ndarray, zmap: ZMap, x_mm, y_mm) -> np.ndarray:
 
 
 def nl_surface(zmap: ZMap, nozzle: Nozzle) -> NLSurface:
-    """Compute the grid ITO of ``zmap`` for ``nozzle`` and wrap it for evaluation anywhere."""
+    """Compute the grid ITO of ``zmap`` for ``nozzle`` and wrap it for evaluation anywhere.
+
+    With a flat tip face the grid ITO at each node is also at least the highest point of the design's bilinear
+    interpolant under the face's disc (:func:`nozzlepath.cspace.face.disc_extreme`): the face rests on the
+    design between the samples, not only on them, so its C-space does not ripple as samples cross its rim.
+    ``exact_at`` and ``max_along`` stay the exact C-space of the samples (the collision reference, never above
+    the grid ITO where the design is linear between samples).
+    """
     pyr = build_pyramids(zmap.z, nozzle, zmap.spacing_mm)
     kp = kernel_params(nozzle, zmap.spacing_mm)
     certified = certify(zmap.z, nozzle, zmap.spacing_mm)
     z_nl = _as_nan(search_grid(*pyr, kp, certified))
+    if nozzle.tip_radius_mm > 0:  # the face rests on the design between the samples too (cspace.face)
+        rim = disc_extreme(zmap.z, zmap.spacing_mm, nozzle.tip_radius_mm, "max")
+        z_nl = np.where(np.isnan(z_nl), np.nan, np.fmax(z_nl, rim))
     z_nl.flags.writeable = False
     return NLSurface(zmap, nozzle, z_nl, pyr)
 

@@ -29,6 +29,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .face import disc_extreme
+
 if TYPE_CHECKING:
     from .nlsurface import NLSurface
 
@@ -54,10 +56,10 @@ def left_surface(nls: NLSurface) -> np.ndarray:
     sample in reach) are no face position (+inf in the erosion). For a point tip L is ``nls.z_nl`` itself.
     """
     zm = nls.zmap
-    foot = face_footprint(nls.nozzle.tip_radius_mm, zm.spacing_mm)
-    k = foot.shape[0] // 2
-    if k == 0:
+    r = nls.nozzle.tip_radius_mm
+    if r == 0:
         return nls.z_nl
+    k = int(math.floor(r / zm.spacing_mm + 1e-9)) + 1  # the ring of face positions off the grid, and a node more
     ny, nx = nls.z_nl.shape
     n = np.full((ny + 2 * k, nx + 2 * k), np.nan)
     n[k:-k, k:-k] = nls.z_nl
@@ -65,10 +67,8 @@ def left_surface(nls: NLSurface) -> np.ndarray:
     ring[k:-k, k:-k] = False
     ri, rj = np.nonzero(ring)
     n[ri, rj] = nls.exact_at(zm.origin_mm[0] + (rj - k) * zm.spacing_mm, zm.origin_mm[1] + (ri - k) * zm.spacing_mm)
-    from scipy import ndimage  # here: `nozzlepath check --help` loads no scipy
-
-    low = ndimage.grey_erosion(np.where(np.isnan(n), np.inf, n), footprint=foot, mode="constant", cval=np.inf)
-    low = low[k:-k, k:-k]
+    # the face's positions at nodes within r and on its rim, over the bilinear N between them (cspace.face)
+    low = disc_extreme(n, zm.spacing_mm, r, "min")[k:-k, k:-k]
     return np.where(np.isinf(low), np.nan, low)
 
 

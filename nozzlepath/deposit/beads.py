@@ -26,7 +26,7 @@ import numpy as np
 from ..surface.zmap import ZMap
 from ..tolerances import BEAD_EDGE_EPS_MM
 from .bead import edge_drop_mm
-from .face import FreshWindows, squeezed_top_mm
+from .face import FreshWindows, continues_run, squeezed_top_mm
 
 #: Segments rasterised per call of the numba kernel (granularity of the progress bar).
 _CHUNK = 131072
@@ -127,7 +127,7 @@ def _row_span(py, dx, dy, l2, half):
 
 @numba.njit(cache=True)
 def rasterise_segments(seg, width, height, prev_dir, next_dir, spacing, top, owner, touched, first, face_seg,
-                       n_window, face_r):
+                       n_window, face_r, run, run_of, under):
     """Raise ``top`` (ny, nx) to each bead's top over the nodes it covers; ``owner`` gets the bead index,
     ``touched[k]`` whether bead k covers any node.
 
@@ -135,6 +135,9 @@ def rasterise_segments(seg, width, height, prev_dir, next_dir, spacing, top, own
     face_seg, n_window, face_r : the tip faces that squeeze each bead while fresh (:mod:`nozzlepath.deposit.face`):
     bead k's top is ironed by the faces of radius ``face_r`` (mm) along ``face_seg[first + k : first + k +
     n_window[k]]`` (same frame); ``face_r`` 0 leaves every top raw.
+    run, run_of, under : with a face, where each bead rests (:func:`rasterise`): ``run`` (m,) each bead's run;
+    ``run_of`` (ny, nx) the run that last covered each node and ``under`` (ny, nx) the top it found there (mm,
+    -inf: nothing), both updated here. A node a run covers first takes ``top`` as what lies under the run.
     """
     ny, nx = top.shape
     for k in range(seg.shape[0]):
@@ -179,6 +182,12 @@ def rasterise_segments(seg, width, height, prev_dir, next_dir, spacing, top, own
                     continue
                 touched[k] = True
                 zc = z0 + t * (z1 - z0)
+                if face_r > 0.0:
+                    if run_of[i, j] != run[k]:
+                        run_of[i, j] = run[k]
+                        under[i, j] = top[i, j]
+                    if zc - hb - face_r <= under[i, j] < zc - hb:  # resting on its bed, under the tip
+                        zc = under[i, j] + hb
                 z = zc - drop
                 if face_r > 0.0:
                     z = squeezed_top_mm(z, zc - hb, j * spacing, i * spacing, face_seg, first + k,
@@ -188,9 +197,18 @@ def rasterise_segments(seg, width, height, prev_dir, next_dir, spacing, top, own
                     owner[i, j] = first + k
 
 
-def rasterise(beads: Beads, zmap: ZMap, *, face: FreshWindows | None = None, progress: bool = False):
+def rasterise(beads: Beads, zmap: ZMap, *, face: FreshWindows | None = None, under_mm: np.ndarray | None = None,
+              progress: bool = False):
     """Top surface of the beads on the Z-map's grid, each squeezed by the tip face while fresh where ``face`` is
     given (:func:`nozzlepath.deposit.face.fresh_windows`; None: the raw beads).
+
+    With a face of radius r a bead also *rests on its bed*: where the top of the material under a node before
+    the bead's run (the earlier beads, and ``under_mm`` (ny, nx), what was printed before these beads; -inf or
+    NaN: nothing) lies between the hanging bead's bottom (tip height - bead height) and r below it, the bead's
+    top there is that bed plus its height. A level face on a slope rests on its uphill edge, its tip up to
+    tan(slope) r above the surface (r on the 45 degree slopes a cone as steep lets it print): the bead lies on
+    its bed, as extruded plastic does, instead of hanging from the tip. Over a deeper gap (a bridge over sparse
+    infill, an overhang) it hangs from the tip as before, and a point tip lays every bead from its tip.
 
     Returns
     -------
@@ -202,12 +220,19 @@ def rasterise(beads: Beads, zmap: ZMap, *, face: FreshWindows | None = None, pro
         Whether each bead covers at least one node.
     """
     top = np.full(zmap.shape, -np.inf)
+    if under_mm is not None:
+        top = np.where(np.isnan(under_mm), -np.inf, np.asarray(under_mm, dtype=np.float64))
     owner = np.full(zmap.shape, -1, dtype=np.int64)
     touched = np.zeros(beads.move.shape, dtype=np.bool_)
     seg = np.ascontiguousarray(np.concatenate([beads.start_mm, beads.end_mm], axis=1))
     n = seg.shape[0]
     n_window = np.zeros(n, np.int64) if face is None else np.ascontiguousarray(face.n_window)
     face_r = 0.0 if face is None else float(face.radius_mm)
+    run = np.zeros(n, np.int64)
+    if n:
+        run[1:] = np.cumsum(~continues_run(beads.move, beads.start_mm, beads.end_mm))
+    run_of = np.full(zmap.shape, -1, np.int64)
+    under = np.full(zmap.shape, -np.inf)
     bar = None
     if progress and n > _CHUNK:
         from tqdm import tqdm
@@ -218,7 +243,7 @@ def rasterise(beads: Beads, zmap: ZMap, *, face: FreshWindows | None = None, pro
         rasterise_segments(seg[a:b], np.ascontiguousarray(beads.width_mm[a:b]),
                            np.ascontiguousarray(beads.height_mm[a:b]), np.ascontiguousarray(beads.prev_dir[a:b]),
                            np.ascontiguousarray(beads.next_dir[a:b]), zmap.spacing_mm, top, owner, touched[a:b], a, seg,
-                           n_window[a:b], face_r)
+                           n_window[a:b], face_r, run[a:b], run_of, under)
         if bar is not None:
             bar.update(b - a)
     if bar is not None:

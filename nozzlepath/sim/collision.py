@@ -215,11 +215,20 @@ def _deposit_window(pyr, offs, shapes, nx, seg, width, height, prev_dir, next_di
         faces[:, c] -= j0 * h
         faces[:, c + 1] -= i0 * h
     window = np.full(1, faces.shape[0], np.int64)
-    rasterise_segments(shifted, width, height, prev_dir, next_dir, h, local, owner, touched, 0, faces, window, face_r)
+    # with a face the bead rests on the material laid before it (deposit.beads.rasterise): what the grid holds
+    run = np.zeros(1, np.int64)
+    run_of = np.zeros(local.shape, np.int64)
+    under = np.empty(local.shape)
+    for li in range(local.shape[0]):
+        for lj in range(local.shape[1]):
+            under[li, lj] = pyr[0, (i0 + li) * nx + j0 + lj]
+    rasterise_segments(shifted, width, height, prev_dir, next_dir, h, local, owner, touched, 0, faces, window, face_r,
+                       run, run_of, under)
     raw = local
     if face_r > 0.0:
         raw = np.full(local.shape, -np.inf)
-        rasterise_segments(shifted, width, height, prev_dir, next_dir, h, raw, owner, touched, 0, faces, window, 0.0)
+        rasterise_segments(shifted, width, height, prev_dir, next_dir, h, raw, owner, touched, 0, faces, window, 0.0,
+                           run, run_of, under)
     dx = x1 - x0
     dy = y1 - y0
     l2 = dx * dx + dy * dy
@@ -234,6 +243,8 @@ def _deposit_window(pyr, offs, shapes, nx, seg, width, height, prev_dir, next_di
             zc = z0 + t * (z1 - z0)
             k = i * nx + j
             column[0, k] += max(hb - 2.0 * (zc - raw[li, lj]), 0.0)
+            if face_r > 0.0 and zc - hb - face_r <= under[li, lj] < zc - hb:  # the slab where the bead rests
+                zc = under[li, lj] + hb
             column[1, k] += min(max(zc - max(column[2, k], zc - hb), 0.0), hb)
             column[2, k] = max(column[2, k], zc)
             if top > pyr[0, k]:

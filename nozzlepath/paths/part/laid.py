@@ -63,6 +63,16 @@ def laid_beads(run: Run, origin_mm, filament_diameter_mm: float) -> Beads:
     return dataclasses.replace(beads, height_source="volume")
 
 
+def laid_top(run: Run, surface: ZMap, nozzle: Nozzle, under_mm: np.ndarray | None = None) -> np.ndarray:
+    """(ny, nx) top (mm) of ``run``'s beads on ``surface``'s grid as the simulator reads them back (squeezed by a
+    flat tip face while fresh, resting on ``under_mm``, the material printed before the run where given:
+    :func:`nozzlepath.deposit.beads.rasterise`); -inf where the run lays nothing."""
+    beads = laid_beads(run, surface.origin_mm, nozzle.filament_diameter_mm)
+    face = fresh_windows(beads.move, beads.start_mm, beads.end_mm, beads.move.size, nozzle.tip_diameter_mm)
+    top, _, _ = rasterise(beads, surface, face=face, under_mm=under_mm)
+    return np.where(np.isfinite(top), top, -np.inf)
+
+
 def _need(points: np.ndarray, pyr, kp, zmap: ZMap) -> np.ndarray:
     """Exact C-space height (mm) of the obstacle grid in ``pyr`` at XY ``points`` (k, 2); -inf where none reaches."""
     h = zmap.spacing_mm
@@ -101,6 +111,10 @@ def _raise_run(run: Run, pyr, kp, zmap: ZMap, sample_mm: float, slack_mm: float,
     over = np.zeros(n_seg, bool)
     over[k[need > q[:, 2] + slack_mm]] = True
     over[k[need > q[:, 2] + cap_mm]] = False  # out of reach of a bounded raise: left as planned
+    import os
+    if os.environ.get("NP_DIAG"):
+        dd = need - q[:, 2]
+        print("DIAG", run.shell, run.feature, int((dd > slack_mm).sum()), int((dd > cap_mm).sum()), float(dd.max()), file=__import__("sys").stderr)
     if not over.any():
         return run, 0
     need, seg_of = np.clip(need, q[:, 2], q[:, 2] + cap_mm), k
@@ -129,7 +143,8 @@ def _raise_run(run: Run, pyr, kp, zmap: ZMap, sample_mm: float, slack_mm: float,
 
 
 def ride_laid(runs, surface: ZMap, nozzle: Nozzle, tol_mm: float, max_raise_mm: float, *,
-              ground_mm: np.ndarray | None = None) -> tuple[list[Run], int]:
+              ground_mm: np.ndarray | None = None,
+              under_mm: np.ndarray | None = None) -> tuple[list[Run], int, np.ndarray]:
     """One shell's ``runs`` (print order), each raised over the beads of those before it (module docstring).
 
     Parameters
@@ -151,11 +166,15 @@ def ride_laid(runs, surface: ZMap, nozzle: Nozzle, tol_mm: float, max_raise_mm: 
         what the face leaves of S_j (:func:`nozzlepath.cspace.reach.left_surface`): the face riding S_j's
         C-space presses nothing below it, and the squeezed beads of a descending run lie on it, within the
         grid's sampling of the face's disc; what this leaves to the cone is the self-check's to find.
+    under_mm : (ny, nx) float, optional
+        The top of what was printed before the shell (-inf or NaN: nothing): with a flat face the beads rest on
+        it and on the shell's earlier beads (:func:`laid_top`).
 
     Returns
     -------
-    (runs, raised_segments)
-        The runs (unchanged where nothing was laid above S_j near them) and how many segments were raised.
+    (runs, raised_segments, laid_mm)
+        The runs (unchanged where nothing was laid above S_j near them), how many segments were raised, and the
+        (ny, nx) top of the shell's beads as the simulator reads them back (-inf where none).
     """
     h = surface.spacing_mm
     slack = RAISE_SHARE * tol_mm
@@ -183,13 +202,11 @@ def ride_laid(runs, surface: ZMap, nozzle: Nozzle, tol_mm: float, max_raise_mm: 
             run, n = _raise_run(run, pyr, kp, surface, sample, slack, 2.0 * nozzle.cone_slope, max_raise_mm)
             raised += n
         out.append(run)
-        beads = laid_beads(run, surface.origin_mm, nozzle.filament_diameter_mm)
-        face = fresh_windows(beads.move, beads.start_mm, beads.end_mm, beads.move.size, nozzle.tip_diameter_mm)
-        top, _, _ = rasterise(beads, surface, face=face)
+        below = laid if under_mm is None else np.fmax(laid, under_mm)
         with np.errstate(invalid="ignore"):
-            laid = np.fmax(laid, top)
+            laid = np.fmax(laid, laid_top(run, surface, nozzle, below))
             new = (laid > ground) & ~obstacles
         if new.any():
             obstacles |= new
             changes += 1
-    return out, raised
+    return out, raised, laid

@@ -236,30 +236,42 @@ def drape(nls: NLSurface, xy_mm: np.ndarray, tol_mm: float, step_mm: float) -> l
 
 
 def shell_runs(rasters, rings, nls: NLSurface, rule: BeadRule, fill_area, *, width_mm: float, spacing_mm: float,
-               tol_mm: float, feature: str, start_xy) -> list[Run]:
+               tol_mm: float, feature: str, start_xy, rings_by_height: bool = False) -> list[Run]:
     """Runs of one shell: its perimeters (``rings``: XY loops, draped on ``nls``), then the planner's ``rasters``.
 
     ``rasters`` are the planner's NL-polylines (its passes' points), clipped to ``fill_area``;
     everything is cut by :func:`split_lines` where the bead under it changes. ``spacing_mm`` is the
     passes' pick spacing, the strip each run fills (:class:`~nozzlepath.paths.part.runs.Run`).
+
+    ``rings_by_height`` (a flat tip face): a level face across a slope leaves its bead level at its height over the
+    face's width, so a loop printed after the one just uphill of it would press into that one's downhill half.
+    The loops are printed lowest first (by mean tip height), those below the fill's median height before the
+    fill and the others after it, so that everything runs up the slope from what it was laid beside.
     """
     sample = 0.25 * rule.zmap.spacing_mm
-    runs = []
+    loops = []
     pos = np.asarray(start_xy, dtype=float)
     for xy in rings:
         ring = xy[:-1]
         k = int(np.argmin(np.hypot(ring[:, 0] - pos[0], ring[:, 1] - pos[1])))
         ring = np.roll(ring, -k, axis=0)
         ring = np.vstack((ring, ring[:1]))
-        for split in split_lines(drape(nls, ring, tol_mm, step_mm=1.0), rule, sample):
-            for q, h in split:
-                runs.append(Run(q, h, width_mm, spacing_mm, "skin_perimeter", layer=-1, shell=rule.shell))
-                pos = q[-1, :2]
+        loop = [Run(q, h, width_mm, spacing_mm, "skin_perimeter", layer=-1, shell=rule.shell)
+                for split in split_lines(drape(nls, ring, tol_mm, step_mm=1.0), rule, sample) for q, h in split]
+        if loop:
+            loops.append(loop)
+            pos = loop[-1].points[-1, :2]
     pieces = [piece for pts in rasters for piece in clip_polyline(pts, fill_area)]
-    for split in split_lines(pieces, rule, sample):
-        for q, h in split:
-            runs.append(Run(q, h, width_mm, spacing_mm, feature, layer=-1, shell=rule.shell))
-    return runs
+    fill = [Run(q, h, width_mm, spacing_mm, feature, layer=-1, shell=rule.shell)
+            for split in split_lines(pieces, rule, sample) for q, h in split]
+    if not rings_by_height:
+        return [r for loop in loops for r in loop] + fill
+    mean_z = [float(np.mean(np.concatenate([r.points[:, 2] for r in loop]))) for loop in loops]
+    median = float(np.median(np.concatenate([r.points[:, 2] for r in fill]))) if fill else np.inf
+    order = sorted(range(len(loops)), key=lambda i: mean_z[i])
+    below = [r for i in order if mean_z[i] <= median for r in loops[i]]
+    above = [r for i in order if mean_z[i] > median for r in loops[i]]
+    return below + fill + above
 
 
 def link_runs(runs, nls: NLSurface, rule: BeadRule, fill_area, *, tol_mm: float, max_link_mm: float) -> list[Run]:

@@ -157,37 +157,6 @@ def slice_part(zmap: ZMap, nozzle: Nozzle | None = None, params: SliceParams | N
     # them would stand in the way of their neighbours.
     along = face or planar is not None
     floor = stair.floor_mm(zmap.z, tops, planar) if planar is not None else None
-    nls, shell_plans, spacing = {}, {}, {}
-    cap = float(extrusion_spacing_mm(lp.width_mm, stair.skin_mm))
-    for j in range(1, n + 1):
-        # Shell j lies on S_j, raised where the head could not leave the shell below (whose beads then stand
-        # on what the head left, above S_{j-1}) to a shell height above them: its C-space covers all printed
-        # before. Where the top is planar, the planar layers' top is the obstacle.
-        surface = shell_zmap(zmap, stair, j)
-        if j > 1:
-            raised = np.where(zmap.mask, np.fmax(surface.z, left_surface(nls[j - 1]) + stair.skin_mm), np.nan)
-            surface = ZMap(raised, zmap.spacing_mm, zmap.origin_mm)
-        if planar is not None:
-            surface = ZMap(np.where(planar, floor, surface.z), zmap.spacing_mm, zmap.origin_mm)
-        nls[j] = nl_surface(surface, nozzle)
-        angle = params.shell_angle_deg(j)
-        pp = PlanParams(width_mm=lp.width_mm, lambda_max_mm=params.lambda_max_mm, tol_mm=params.tol_mm,
-                        angle_deg=angle, pattern="zigzag",
-                        pick_schedule_mm=pick_schedule(zmap, angle, lp.width_mm, lp.perimeters, cap),
-                        allow_unprintable=True, clearance_mm=params.z_hop_mm,
-                        reach_tol_mm=params.reach_tol_mm, perimeters=False)
-        if _fall_line(params, j, n, along):
-            # Streamlines at most w - h apart (the beads' flat tops overlap): that gap is the strip each fills.
-            # A flat tip face prints them downhill, the way it leaves the design.
-            tp = plan_top(nls[j], dataclasses.replace(pp, pattern="fall-line", pick_schedule_mm=None,
-                                                      tol_mm=params.top_tol_mm if j == n else params.tol_mm),
-                          extrusion=ExtrusionParams(model="bead", bead_height_mm=stair.skin_mm),
-                          fall=FallLineParams(descend=face))
-            spacing[j] = lp.width_mm - stair.skin_mm
-        else:
-            tp = plan(nls[j], params=pp)
-            spacing[j] = cap
-        shell_plans[j] = [p.points for p in tp.passes]
 
     join = _Joiner(params.z_hop_mm)
     pos = np.array(zmap.origin_mm, dtype=float)
@@ -206,21 +175,58 @@ def slice_part(zmap: ZMap, nozzle: Nozzle | None = None, params: SliceParams | N
     outline = region(zmap, np.ones(zmap.shape) if planar is None else np.where(conformal, 1.0, -1.0))
     rings = [xy for poly in polygons(outline) for xy, _ in perimeter_rings(poly, lp.width_mm, lp.perimeters)]
     fill = infill_area(outline, lp.width_mm, lp.perimeters)
+    cap = float(extrusion_spacing_mm(lp.width_mm, stair.skin_mm))
     clamped = raised = 0
+    nls = {}
+    # what is printed before each shell as the simulator reads it back: the body's top, then the shells' beads
+    printed = np.where(zmap.mask, stair.floor_mm(zmap.z, tops, planar), -np.inf) if along else None
     for j in range(1, n + 1):
+        # Shell j lies on S_j, raised where the shells below stand above S_{j-1} to a shell height above them:
+        # its C-space covers all printed before. With a flat face or a hybrid top (every shell along the fall
+        # lines) "above" is the beads the shells below laid as the simulator reads them back (their caps, their
+        # perimeters' level tops across a slope, their raised stretches); otherwise what the head left of the
+        # shell below. Where the top is planar, the planar layers' top is the obstacle.
+        surface = shell_zmap(zmap, stair, j)
+        if j > 1:
+            below = printed if along else left_surface(nls[j - 1])
+            raised_z = np.where(zmap.mask, np.fmax(surface.z, below + stair.skin_mm), np.nan)
+            surface = ZMap(raised_z, zmap.spacing_mm, zmap.origin_mm)
+        if planar is not None:
+            surface = ZMap(np.where(planar, floor, surface.z), zmap.spacing_mm, zmap.origin_mm)
+        nls[j] = nl_surface(surface, nozzle)
+        angle = params.shell_angle_deg(j)
+        pp = PlanParams(width_mm=lp.width_mm, lambda_max_mm=params.lambda_max_mm, tol_mm=params.tol_mm,
+                        angle_deg=angle, pattern="zigzag",
+                        pick_schedule_mm=pick_schedule(zmap, angle, lp.width_mm, lp.perimeters, cap),
+                        allow_unprintable=True, clearance_mm=params.z_hop_mm,
+                        reach_tol_mm=params.reach_tol_mm, perimeters=False)
+        fall = _fall_line(params, j, n, along)
+        if fall:
+            # Streamlines at most w - h apart (the beads' flat tops overlap): that gap is the strip each fills.
+            # A flat tip face prints them downhill, the way it leaves the design.
+            tp = plan_top(nls[j], dataclasses.replace(pp, pattern="fall-line", pick_schedule_mm=None,
+                                                      tol_mm=params.top_tol_mm if j == n else params.tol_mm),
+                          extrusion=ExtrusionParams(model="bead", bead_height_mm=stair.skin_mm),
+                          fall=FallLineParams(descend=face))
+            spacing = lp.width_mm - stair.skin_mm
+        else:
+            tp = plan(nls[j], params=pp)
+            spacing = cap
         rule = BeadRule(zmap, stair, tops, j)
         feature = "top_skin" if j == n else "skin"
-        runs = shell_runs(shell_plans[j], rings, nls[j], rule, fill, width_mm=lp.width_mm, tol_mm=params.tol_mm,
-                          spacing_mm=spacing[j], feature=feature, start_xy=pos)
+        runs = shell_runs([p.points for p in tp.passes], rings, nls[j], rule, fill, width_mm=lp.width_mm,
+                          tol_mm=params.tol_mm, spacing_mm=spacing, feature=feature, start_xy=pos,
+                          rings_by_height=face)
         clamped += _count_clamped(runs, rule, stair)
-        fall = _fall_line(params, j, n, along)
         tol = params.top_tol_mm if fall and j == n else params.tol_mm
         if fall:  # streamline ends side by side at the fill boundary: one run, no travel, no free ends
             runs = link_runs(runs, nls[j], rule, fill, tol_mm=tol, max_link_mm=lp.width_mm)
         # Each run against its own shell's beads laid before it where they stand above S_j (a downhill end's cap).
-        runs, n_raised = ride_laid(runs, nls[j].zmap, nozzle, tol, max_raise_mm=0.5 * stair.skin_mm,
-                                   ground_mm=left_surface(nls[j]) if face else None)
+        runs, n_raised, laid = ride_laid(runs, nls[j].zmap, nozzle, tol, max_raise_mm=0.5 * stair.skin_mm,
+                                         ground_mm=left_surface(nls[j]) if face else None, under_mm=printed)
         raised += n_raised
+        if along:
+            printed = np.fmax(printed, laid)
         join.add_shell(runs, nls[j])
         if join.runs:
             pos = join.runs[-1].points[-1, :2]

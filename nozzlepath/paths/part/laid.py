@@ -73,6 +73,23 @@ def laid_top(run: Run, surface: ZMap, nozzle: Nozzle, under_mm: np.ndarray | Non
     return np.where(np.isfinite(top), top, -np.inf)
 
 
+def laid_top_of_runs(runs, surface: ZMap, nozzle: Nozzle) -> np.ndarray:
+    """(ny, nx) top (mm) of all ``runs``' beads, laid in order, as the simulator reads them back (:func:`laid_top`
+    of each in turn, in one pass); -inf where none lays anything."""
+    parts = [laid_beads(r, surface.origin_mm, nozzle.filament_diameter_mm) for r in runs]
+    parts = [b for b in parts if b.move.size]
+    if not parts:
+        return np.full(surface.shape, -np.inf)
+    starts = np.cumsum([0] + [int(b.move[-1]) + 2 for b in parts[:-1]])  # a move between runs: no run continues
+    beads = Beads(np.concatenate([b.move + k for b, k in zip(parts, starts, strict=True)]),
+                  *(np.concatenate([getattr(b, f) for b in parts]) for f in
+                    ("start_mm", "end_mm", "width_mm", "height_mm", "overfull", "prev_dir", "next_dir")),
+                  "run", "volume")
+    face = fresh_windows(beads.move, beads.start_mm, beads.end_mm, int(beads.move[-1]) + 1, nozzle.tip_diameter_mm)
+    top, _, _ = rasterise(beads, surface, face=face)
+    return np.where(np.isfinite(top), top, -np.inf)
+
+
 def _need(points: np.ndarray, pyr, kp, zmap: ZMap) -> np.ndarray:
     """Exact C-space height (mm) of the obstacle grid in ``pyr`` at XY ``points`` (k, 2); -inf where none reaches."""
     h = zmap.spacing_mm

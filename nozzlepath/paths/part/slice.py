@@ -33,7 +33,7 @@ from ..top.fall_line import FallLineParams, plan_top
 from ..top.planner import plan
 from ..travel import approach, lift_off, travel_between
 from .body import Staircase, infill_area, layer_runs, perimeter_rings, planar_travel, polygons, region
-from .laid import ride_laid
+from .laid import laid_top_of_runs, ride_laid
 from .regions import TopRegions, top_regions
 from .runs import FEATURES, Run, polyline_mm
 from .shells import BeadRule, link_runs, pick_schedule, shell_runs, shell_zmap
@@ -178,8 +178,8 @@ def slice_part(zmap: ZMap, nozzle: Nozzle | None = None, params: SliceParams | N
     cap = float(extrusion_spacing_mm(lp.width_mm, stair.skin_mm))
     clamped = raised = 0
     nls = {}
-    # what is printed before each shell as the simulator reads it back: the body's top, then the shells' beads
-    printed = np.where(zmap.mask, stair.floor_mm(zmap.z, tops, planar), -np.inf) if along else None
+    # what is printed before each shell as the simulator reads it back: the body's beads, then the shells'
+    printed = laid_top_of_runs(join.runs, zmap, nozzle) if along else None
     for j in range(1, n + 1):
         # Shell j lies on S_j, raised where the shells below stand above S_{j-1} to a shell height above them:
         # its C-space covers all printed before. With a flat face or a hybrid top (every shell along the fall
@@ -222,8 +222,11 @@ def slice_part(zmap: ZMap, nozzle: Nozzle | None = None, params: SliceParams | N
         if fall:  # streamline ends side by side at the fill boundary: one run, no travel, no free ends
             runs = link_runs(runs, nls[j], rule, fill, tol_mm=tol, max_link_mm=lp.width_mm)
         # Each run against its own shell's beads laid before it where they stand above S_j (a downhill end's cap).
-        runs, n_raised, laid = ride_laid(runs, nls[j].zmap, nozzle, tol, max_raise_mm=0.5 * stair.skin_mm,
-                                         ground_mm=left_surface(nls[j]) if face else None, under_mm=printed)
+        # A point tip raised hangs its bead higher: at most half a shell height, so the shells do not pile up. A
+        # bead under a face rests on its bed when the tip stands up to the face's radius above it: so far it is
+        # raised at no cost to the top.
+        lift = nozzle.tip_radius_mm if face else 0.5 * stair.skin_mm
+        runs, n_raised, laid = ride_laid(runs, nls[j].zmap, nozzle, tol, max_raise_mm=lift, under_mm=printed)
         raised += n_raised
         if along:
             printed = np.fmax(printed, laid)

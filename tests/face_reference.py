@@ -28,9 +28,10 @@ def one_bead(beads, b):
 
 
 def brute_tops(beads, release, radius_mm, zm, samples=4001, rim_mm=2e-3):
-    """(m, ny, nx) each bead's top (NaN where it covers no node), squeezed by its window's faces sampled at
-    ``samples`` points per move; and (ny, nx) bool: nodes within ``rim_mm`` of a face's rim, where the samples
-    can miss a short covered stretch (compare elsewhere)."""
+    """(m, ny, nx) each bead's top (NaN where it covers no node), resting on its bed (the highest top of the beads
+    of earlier runs, where that lies between the hanging bead's bottom and the face's radius below it) and
+    squeezed by its window's faces sampled at ``samples`` points per move; and (ny, nx) bool: nodes within
+    ``rim_mm`` of a face's rim, where the samples can miss a short covered stretch (compare elsewhere)."""
     ny, nx = zm.shape
     i, j = np.mgrid[0:ny, 0:nx]
     px, py = j * zm.spacing_mm, i * zm.spacing_mm
@@ -38,15 +39,23 @@ def brute_tops(beads, release, radius_mm, zm, samples=4001, rim_mm=2e-3):
     tops = np.empty((len(seg), ny, nx))
     rim = np.zeros((ny, nx), bool)
     ts = np.linspace(0.0, 1.0, samples)
+    bed = np.full((ny, nx), -np.inf)
     for b in range(len(seg)):
         raw, _, _ = rasterise(one_bead(beads, b), zm)
         tops[b] = raw
         if radius_mm == 0:
             continue
+        continued = b > 0 and beads.move[b] == beads.move[b - 1] + 1 and np.array_equal(seg[b, :2], seg[b - 1, 3:5])
+        if not continued:  # a new run: its bed is every earlier bead
+            bed = np.fmax.reduce(np.where(np.isnan(tops[:b]), -np.inf, tops[:b]), axis=0, initial=-np.inf)
         a, e = seg[b, :3], seg[b, 3:]
         d = e[:2] - a[:2]
         t_own = np.clip(((px - a[0]) * d[0] + (py - a[1]) * d[1]) / (d @ d), 0.0, 1.0)
-        zc = a[2] + t_own * (e[2] - a[2])
+        hanging = a[2] + t_own * (e[2] - a[2])
+        hb = beads.height_mm[b]
+        rests = (bed >= hanging - hb - radius_mm) & (bed < hanging - hb)
+        zc = np.where(rests, bed + hb, hanging)
+        raw = raw - (hanging - zc)
         floor = np.full((ny, nx), np.inf)
         for c in range(b, b + int(release[b] - beads.move[b])):
             q0, q1 = seg[c, :3], seg[c, 3:]

@@ -55,10 +55,54 @@ def brute_cspace_points(z, h, nozzle, qi, qj):
     return out
 
 
+def brute_face_rim(z, h, r, mode, angles=65536):
+    """Max or min (``mode``) of z's bilinear interpolant over the rim of a disc of radius r (mm) around every node,
+    sampled at ``angles`` points, cells with a NaN corner or off the grid skipped; -inf / +inf where none."""
+    ny, nx = z.shape
+    ii, jj = np.mgrid[0:ny, 0:nx].astype(float)
+    best = np.full((ny, nx), -np.inf if mode == "max" else np.inf)
+    for t in np.linspace(0.0, 2 * math.pi, angles, endpoint=False):
+        gi, gj = ii + r * math.sin(t) / h, jj + r * math.cos(t) / h
+        i0, j0 = np.floor(gi).astype(int), np.floor(gj).astype(int)
+        ok = (i0 >= 0) & (j0 >= 0) & (i0 + 1 < ny) & (j0 + 1 < nx)
+        a, b = np.clip(i0, 0, ny - 2), np.clip(j0, 0, nx - 2)
+        fi, fj = gi - a, gj - b
+        v = (z[a, b] * (1 - fi) * (1 - fj) + z[a, b + 1] * (1 - fi) * fj + z[a + 1, b] * fi * (1 - fj)
+             + z[a + 1, b + 1] * fi * fj)
+        v = np.where(ok & np.isfinite(v), v, best)
+        best = np.maximum(best, v) if mode == "max" else np.minimum(best, v)
+    return best
+
+
+def rim_tolerance_mm(z, h, r, samples=64, reference=65536):
+    """The documented bound on how far nozzlepath.cspace.face's rim, sampled at ``samples`` even angles and the
+    grid-line crossings, misses the rim's extreme of z's bilinear interpolant: (G r + 2 D r^2) (pi / samples)^2 /
+    2, G the steepest slope of a cell, D its largest twist (mm / mm^2); plus what brute_face_rim's ``reference``
+    even angles miss at a cell's edge, where the bilinear along the rim has a kink: G r pi / reference."""
+    zz = np.where(np.isfinite(z), z, np.nan)
+    gx, gy = np.abs(np.diff(zz, axis=1)) / h, np.abs(np.diff(zz, axis=0)) / h
+    g = math.sqrt(2) * max(np.nanmax(gx, initial=0.0), np.nanmax(gy, initial=0.0))
+    twist = np.abs(zz[:-1, :-1] - zz[:-1, 1:] - zz[1:, :-1] + zz[1:, 1:]) / (h * h)
+    d = np.nanmax(twist, initial=0.0)
+    return (g * r + 2 * d * r * r) * (math.pi / samples) ** 2 / 2 + g * r * math.pi / reference + 1e-9
+
+
+def ito_tolerance_mm(z, h, nozzle):
+    """How close nl_surface's grid C-space must be to brute_ito's: rounding, and the rim's sampling with a face."""
+    r = nozzle.tip_diameter_mm / 2
+    return rim_tolerance_mm(z, h, r) if r > 0 else 1e-9
+
+
 def brute_ito(z, h, nozzle):
+    """The grid C-space: max over samples of S(p) - T(p - q), and with a flat tip face also at least the highest
+    point of the bilinear design on the face's rim (nozzlepath.cspace.face; compare within rim_tolerance_mm)."""
     ny, nx = z.shape
     qi, qj = np.mgrid[0:ny, 0:nx]
-    return brute_cspace_points(z, h, nozzle, qi.ravel().astype(float), qj.ravel().astype(float)).reshape(ny, nx)
+    out = brute_cspace_points(z, h, nozzle, qi.ravel().astype(float), qj.ravel().astype(float)).reshape(ny, nx)
+    r = nozzle.tip_diameter_mm / 2
+    if r > 0:
+        out = np.where(np.isnan(out), np.nan, np.fmax(out, brute_face_rim(z, h, r, "max")))
+    return out
 
 
 def rough_terrain(rng, n):

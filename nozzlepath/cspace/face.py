@@ -14,9 +14,12 @@ where the rim crosses an edge), or on the rim. So over the disc
 
     max S = max(samples within r, max over the rim of the bilinear S)
 
-and likewise the minimum. :func:`disc_extreme` takes the rim at :data:`RIM_SAMPLES` angles, which misses an
-extreme between two of them by at most s r (pi / RIM_SAMPLES)^2 / 2 (4e-4 mm for s = 1, r = 0.5 mm). Cells
-with a corner off the part have no bilinear value: the rim over them counts no point (the samples still do).
+and likewise the minimum. :func:`disc_extreme` takes the rim at :data:`RIM_SAMPLES` even angles and at every
+angle where it crosses a grid line (the same for every node: the grid is the same seen from each), so between
+two samples the rim stays in one cell, where the bilinear along it is smooth; a sample then misses an extreme
+between two of them by at most (s r + 2 t r^2) (pi / RIM_SAMPLES)^2 / 2, s the steepest slope and t the largest
+twist (the x y coefficient) of a cell (4e-4 mm for s = 1, t = 0, r = 0.5 mm). Cells with a corner off the part
+have no bilinear value: the rim over them counts no point (the samples still do).
 """
 
 from __future__ import annotations
@@ -27,6 +30,17 @@ import numpy as np
 
 #: Angles at which a face's rim is sampled (module docstring).
 RIM_SAMPLES = 64
+
+
+def rim_angles(radius_mm: float, spacing_mm: float) -> np.ndarray:
+    """The angles (radians, sorted, in [0, 2 pi)) at which :func:`disc_extreme` samples a rim of ``radius_mm``:
+    :data:`RIM_SAMPLES` even ones and those where the rim around a node crosses a grid line."""
+    even = 2.0 * math.pi * np.arange(RIM_SAMPLES) / RIM_SAMPLES
+    m = np.arange(-math.floor(radius_mm / spacing_mm), math.floor(radius_mm / spacing_mm) + 1) * spacing_mm
+    c = np.arccos(np.clip(m / radius_mm, -1.0, 1.0))  # x = m h: cos(theta) = m h / r
+    s = np.arcsin(np.clip(m / radius_mm, -1.0, 1.0))  # y = m h
+    cross = np.concatenate((c, -c, s, math.pi - s)) % (2.0 * math.pi)
+    return np.unique(np.round(np.concatenate((even, cross)), 12))
 
 
 def disc_extreme(grid: np.ndarray, spacing_mm: float, radius_mm: float, mode: str) -> np.ndarray:
@@ -54,7 +68,7 @@ def disc_extreme(grid: np.ndarray, spacing_mm: float, radius_mm: float, mode: st
     p = np.full((g.shape[0] + 2 * pad, g.shape[1] + 2 * pad), np.nan)
     p[pad:-pad, pad:-pad] = g
     ny, nx = g.shape
-    for theta in 2.0 * math.pi * np.arange(RIM_SAMPLES) / RIM_SAMPLES:
+    for theta in rim_angles(radius_mm, spacing_mm):
         di, dj = radius_mm * math.sin(theta) / spacing_mm, radius_mm * math.cos(theta) / spacing_mm
         i0, j0 = math.floor(di), math.floor(dj)
         fi, fj = di - i0, dj - j0

@@ -17,9 +17,9 @@ For a point tip (r = 0) L = N: today's gap field, unchanged. Closed forms (tests
 C-space is N(q) = S(q) + s r and L = S exactly; on a dome (concave: every superlevel set convex) L = S wherever
 the face alone limits N; in a valley narrower than the face L - S > 0.
 
-What it leaves out: the bead's own shape under the face (the simulator's squeeze model), grid sampling (the
-disc is the nodes within r of a node, so L is exact on the grid, not between nodes), and which way a real pass
-runs: L is the best any pass can do.
+What it leaves out: the bead's own shape under the face (the simulator's squeeze model), the rim's sampling
+(:mod:`nozzlepath.cspace.face`: 64 points, and the bilinear N between nodes), and which way a real pass runs: L is
+the best any pass can do.
 """
 
 from __future__ import annotations
@@ -51,24 +51,36 @@ def face_footprint(radius_mm: float, spacing_mm: float) -> np.ndarray:
 def left_surface(nls: NLSurface) -> np.ndarray:
     """L (module docstring): (ny, nx) mm, the lowest face bottom over each node; NaN where N has no value near.
 
-    The face may stand beyond the grid's border (over the part's edge there): the ring of positions within r
-    outside the grid takes the exact C-space (``NLSurface.exact_at``). Positions without a C-space value (no
-    sample in reach) are no face position (+inf in the erosion). For a point tip L is ``nls.z_nl`` itself.
+    The face stands at the grid's nodes within r and on its rim between them (:func:`nozzlepath.cspace.face.disc_extreme`
+    of the bilinear N), and may stand beyond the grid's border (over the part's edge there): the ring of nodes
+    within r outside the grid takes the exact C-space (``NLSurface.exact_at``). Positions without a C-space value
+    (no sample in reach) are no face position (+inf in the erosion). L is never below S. For a point tip L is
+    ``nls.z_nl`` itself.
     """
     zm = nls.zmap
     r = nls.nozzle.tip_radius_mm
     if r == 0:
         return nls.z_nl
-    k = int(math.floor(r / zm.spacing_mm + 1e-9)) + 1  # the ring of face positions off the grid, and a node more
-    ny, nx = nls.z_nl.shape
-    n = np.full((ny + 2 * k, nx + 2 * k), np.nan)
-    n[k:-k, k:-k] = nls.z_nl
-    ring = np.ones(n.shape, bool)
-    ring[k:-k, k:-k] = False
-    ri, rj = np.nonzero(ring)
-    n[ri, rj] = nls.exact_at(zm.origin_mm[0] + (rj - k) * zm.spacing_mm, zm.origin_mm[1] + (ri - k) * zm.spacing_mm)
-    # the face's positions at nodes within r and on its rim, over the bilinear N between them (cspace.face)
-    low = disc_extreme(n, zm.spacing_mm, r, "min")[k:-k, k:-k]
+    foot = face_footprint(r, zm.spacing_mm)
+    k = foot.shape[0] // 2
+    low = np.where(np.isnan(nls.z_nl), np.inf, nls.z_nl)
+    if k:
+        ny, nx = nls.z_nl.shape
+        n = np.full((ny + 2 * k, nx + 2 * k), np.nan)
+        n[k:-k, k:-k] = nls.z_nl
+        ring = np.ones(n.shape, bool)
+        ring[k:-k, k:-k] = False
+        ri, rj = np.nonzero(ring)
+        n[ri, rj] = nls.exact_at(zm.origin_mm[0] + (rj - k) * zm.spacing_mm,
+                                 zm.origin_mm[1] + (ri - k) * zm.spacing_mm)
+        from scipy import ndimage  # here: `nozzlepath check --help` loads no scipy
+
+        low = ndimage.grey_erosion(np.where(np.isnan(n), np.inf, n), footprint=foot, mode="constant",
+                                   cval=np.inf)[k:-k, k:-k]
+    # and the positions on its rim between the grid's nodes, on the bilinear N there (cspace.face); the bilinear N
+    # can dip under the design by its interpolation error, and no face stands under S(p) over p
+    low = np.fmin(low, disc_extreme(nls.z_nl, zm.spacing_mm, r, "min"))
+    low = np.where(zm.mask, np.fmax(low, zm.z), low)
     return np.where(np.isinf(low), np.nan, low)
 
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from reference import brute_cspace_points, brute_ito, random_part
+from reference import brute_cspace_points, brute_ito, ito_tolerance_mm, random_part
 
 from nozzlepath import Nozzle, ZMap, inverse_tool_offset, nl_surface
 
@@ -173,7 +173,7 @@ def test_grid_ito_equals_brute_force(noz, shape, seed, h, holes):
     got = inverse_tool_offset(ZMap(z, h), noz)
     ref = brute_ito(z, h, noz)
     assert np.array_equal(np.isnan(got), np.isnan(ref))
-    assert np.nanmax(np.abs(got - ref), initial=0.0) <= 1e-9
+    assert np.nanmax(np.abs(got - ref), initial=0.0) <= ito_tolerance_mm(z, h, noz)
 
 
 @settings(max_examples=40, deadline=None)
@@ -248,7 +248,7 @@ def test_smooth_surfaces_equal_brute_force(noz, seed, amp, holes):
     got = inverse_tool_offset(ZMap(z, 0.1), noz)
     ref = brute_ito(z, 0.1, noz)
     assert np.array_equal(np.isnan(got), np.isnan(ref))
-    assert np.nanmax(np.abs(got - ref)) <= 1e-9
+    assert np.nanmax(np.abs(got - ref)) <= ito_tolerance_mm(z, 0.1, noz)
 
 
 def test_certificate_takes_smooth_nodes_and_rejects_reachable_gaps():

@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 from nozzlepath import Nozzle, ZMap, nl_surface
 from nozzlepath.cspace.printability import check_printability, part_names
 from nozzlepath.cspace.reach import face_footprint, face_position, left_surface, reach_gap
+from reference import brute_face_rim, rim_tolerance_mm
 
 # A cone so narrow that it never touches these slopes: the face alone sets the C-space.
 FACE = dict(half_angle_deg=10.0, cone_height_mm=0.5)
@@ -106,6 +107,8 @@ def test_left_surface_equals_brute_force(seed, face, nan_share):
     r = face / 2
     k = int(math.floor(r / h + 1e-9))
     got = left_surface(nls)
+    rims = brute_face_rim(nls.z_nl, h, r, "min")
+    tol = rim_tolerance_mm(nls.z_nl, h, r)
     for i in range(n):
         for j in range(n):
             best = np.inf
@@ -113,10 +116,17 @@ def test_left_surface_equals_brute_force(seed, face, nan_share):
                 for dj in range(-k, k + 1):
                     if (di * h) ** 2 + (dj * h) ** 2 > r * r * (1 + 1e-9):
                         continue
-                    v = float(nls.exact_at((j + dj) * h, (i + di) * h))
+                    inside = 0 <= i + di < n and 0 <= j + dj < n  # the grid C-space there, the exact one off it
+                    v = float(nls.z_nl[i + di, j + dj] if inside else nls.exact_at((j + dj) * h, (i + di) * h))
                     if np.isfinite(v):
                         best = min(best, v)
-            assert (np.isnan(got[i, j]) and best == np.inf) or got[i, j] == pytest.approx(best, abs=1e-9)
+            rim = rims[i, j]  # the face's positions on its rim, on the bilinear N between nodes
+            if np.isfinite(z[i, j]) and min(best, rim) < np.inf:  # no face stands under the design over it
+                best, rim = max(best, z[i, j]), max(rim, z[i, j])
+            if best == np.inf and rim == np.inf:
+                assert np.isnan(got[i, j])
+            else:  # the sampled rim misses its lowest point by at most the documented bound
+                assert min(best, rim) - 1e-9 <= got[i, j] <= min(best, rim) + tol
 
 
 def test_footprint_is_the_nodes_within_the_radius():

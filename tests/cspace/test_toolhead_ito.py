@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from reference import brute_cspace_points, brute_ito, random_part
+from reference import brute_cspace_points, brute_ito, ito_tolerance_mm, random_part
 
 from nozzlepath import Nozzle, ZMap, inverse_tool_offset, nl_surface
 from nozzlepath.cspace.nlsurface import envelope_height
@@ -37,7 +37,7 @@ def test_multi_part_grid_ito_equals_brute_force(seed, shape, h, holes, amp):
     got = inverse_tool_offset(ZMap(z, h), noz)
     ref = brute_ito(z, h, noz)
     assert np.array_equal(np.isnan(got), np.isnan(ref))
-    assert np.nanmax(np.abs(got - ref), initial=0.0) <= 1e-9
+    assert np.nanmax(np.abs(got - ref), initial=0.0) <= ito_tolerance_mm(z, h, noz)
 
 
 @settings(max_examples=40, deadline=None)
@@ -50,7 +50,7 @@ def test_multi_part_smooth_surface_and_points_equal_brute_force(seed, amp):
     noz = random_head(seed)
     nls = nl_surface(ZMap(z, 0.1), noz)
     ref = brute_ito(z, 0.1, noz)
-    assert np.nanmax(np.abs(nls.z_nl - ref)) <= 1e-9
+    assert np.nanmax(np.abs(nls.z_nl - ref)) <= ito_tolerance_mm(z, 0.1, noz)
     qi, qj = rng.uniform(-1, 22, 40), rng.uniform(-1, 26, 40)
     got = nls.exact_at(qj * 0.1, qi * 0.1)
     want = brute_cspace_points(z, 0.1, noz, qi, qj)

@@ -62,7 +62,8 @@ def test_band_equals_brute_force(segments, joined):
     top = np.full(shape, -np.inf)
     owner = np.full(shape, -1, dtype=np.int64)
     rasterise_segments(seg, width, height, prev_dir, next_dir, h, top, owner, np.zeros(len(pts), bool), 0, seg,
-                       np.ones(len(pts), np.int64), 0.0)
+                       np.ones(len(pts), np.int64), 0.0, np.zeros(len(pts), np.int64), np.full(shape, -1, np.int64),
+                       np.full(shape, -np.inf))
     ref = brute_force(seg, width, height, prev_dir, next_dir, h, shape)
     np.testing.assert_array_equal(np.isfinite(top), np.isfinite(ref))  # the same nodes covered
     np.testing.assert_allclose(top[np.isfinite(ref)], ref[np.isfinite(ref)], rtol=0, atol=1e-6)  # rounding at a rim

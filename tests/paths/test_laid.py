@@ -50,7 +50,7 @@ def test_a_run_beside_a_downhill_free_end_rides_over_its_cap():
     b = _run(_on(zm, [2.0, 4.0, 6.0, 8.0], 5.2))  # 0.2 mm beside it, on the plane, past the end
     before = _pen_brute(a, b, zm, nozzle)
     assert before > 2 * TOL  # the cap's level top, not the plane: ~ m * sqrt((w/2)^2 - 0.2^2) less its rounding
-    out, raised = ride_laid([a, b], zm, nozzle, TOL, max_raise_mm=0.05)
+    out, raised, _ = ride_laid([a, b], zm, nozzle, TOL, max_raise_mm=0.05)
     assert raised >= 1 and out[0] is a
     assert _pen_brute(a, out[1], zm, nozzle) <= 0.5 * TOL
     # raised only near the cap, never lowered, same XY path and plastic
@@ -62,7 +62,7 @@ def test_a_run_beside_a_downhill_free_end_rides_over_its_cap():
     assert rb.filament_mm(1.75).sum() == pytest.approx(b.filament_mm(1.75).sum(), rel=1e-12)
     assert np.allclose(np.interp(rb.points[:, 0], b.points[:, 0], b.points[:, 1]), rb.points[:, 1])
     # a raise is bounded: where clearing the cap needs more than 5 um, the run is left as planned
-    capped, n = ride_laid([a, b], zm, nozzle, TOL, max_raise_mm=0.005)
+    capped, n, _ = ride_laid([a, b], zm, nozzle, TOL, max_raise_mm=0.005)
     assert n == 0 and capped[1] is b
 
 
@@ -70,7 +70,7 @@ def test_runs_whose_beads_stay_on_the_surface_are_left_alone():
     zm, nozzle = _plane(), Nozzle()
     a = _run(_on(zm, [2.0, 5.0, 8.0], 5.0))  # along the fall line, its downhill cap past x = 8
     b = _run(_on(zm, [8.0, 5.0, 2.0], 4.65))  # 0.35 mm beside it, both ends level with a's
-    out, raised = ride_laid([a, b], zm, nozzle, TOL, max_raise_mm=0.05)
+    out, raised, _ = ride_laid([a, b], zm, nozzle, TOL, max_raise_mm=0.05)
     assert raised == 0 and out[0] is a and out[1] is b
     assert _pen_brute(a, b, zm, nozzle) <= TOL
 
@@ -114,5 +114,5 @@ def test_a_segment_without_xy_motion_lays_no_bead_and_riding_over_it_does_not_fa
     flat = laid_beads(_run(_on(zm, [2.0, 3.0, 4.0], 5.0)), zm.origin_mm, 1.75)
     assert beads.height_mm[0] == flat.height_mm[0] and np.all(beads.height_mm > 0)
     # a later run beside it is searched against those beads without a ZeroDivisionError (the bunny's traceback)
-    out, _ = ride_laid([run, _run(_on(zm, [2.0, 4.0], 5.35))], zm, Nozzle(tip_diameter_mm=1.0), TOL, 0.05)
+    out, _, _ = ride_laid([run, _run(_on(zm, [2.0, 4.0], 5.35))], zm, Nozzle(tip_diameter_mm=1.0), TOL, 0.05)
     assert len(out) == 2

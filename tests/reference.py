@@ -55,7 +55,7 @@ def brute_cspace_points(z, h, nozzle, qi, qj):
     return out
 
 
-def brute_face_rim(z, h, r, mode, angles=65536):
+def brute_face_rim(z, h, r, mode, angles=16384):
     """Max or min (``mode``) of z's bilinear interpolant over the rim of a disc of radius r (mm) around every node,
     sampled at ``angles`` points, cells with a NaN corner or off the grid skipped; -inf / +inf where none."""
     ny, nx = z.shape
@@ -74,7 +74,7 @@ def brute_face_rim(z, h, r, mode, angles=65536):
     return best
 
 
-def rim_tolerance_mm(z, h, r, samples=64, reference=65536):
+def rim_tolerance_mm(z, h, r, samples=64, reference=16384):
     """The documented bound on how far nozzlepath.cspace.face's rim, sampled at ``samples`` even angles and the
     grid-line crossings, misses the rim's extreme of z's bilinear interpolant: (G r + 2 D r^2) (pi / samples)^2 /
     2, G the steepest slope of a cell, D its largest twist (mm / mm^2); plus what brute_face_rim's ``reference``

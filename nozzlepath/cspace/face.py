@@ -68,15 +68,26 @@ def disc_extreme(grid: np.ndarray, spacing_mm: float, radius_mm: float, mode: st
     p = np.full((g.shape[0] + 2 * pad, g.shape[1] + 2 * pad), np.nan)
     p[pad:-pad, pad:-pad] = g
     ny, nx = g.shape
+    fin = np.isfinite(p)
+    cell = np.zeros(p.shape, bool)  # cell (i, j): its four corners (i..i+1, j..j+1) hold values
+    cell[:-1, :-1] = fin[:-1, :-1] & fin[1:, :-1] & fin[:-1, 1:] & fin[1:, 1:]
     for theta in rim_angles(radius_mm, spacing_mm):
-        di, dj = radius_mm * math.sin(theta) / spacing_mm, radius_mm * math.cos(theta) / spacing_mm
+        # offsets in cells, rounded so that a rim point on a grid line takes only that line's values
+        di = round(radius_mm * math.sin(theta) / spacing_mm, 9)
+        dj = round(radius_mm * math.cos(theta) / spacing_mm, 9)
         i0, j0 = math.floor(di), math.floor(dj)
         fi, fj = di - i0, dj - j0
-        a = p[pad + i0:pad + i0 + ny, pad + j0:pad + j0 + nx]
-        b = p[pad + i0:pad + i0 + ny, pad + j0 + 1:pad + j0 + 1 + nx]
-        c = p[pad + i0 + 1:pad + i0 + 1 + ny, pad + j0:pad + j0 + nx]
-        e = p[pad + i0 + 1:pad + i0 + 1 + ny, pad + j0 + 1:pad + j0 + 1 + nx]
-        with np.errstate(invalid="ignore"):
-            v = (1 - fi) * ((1 - fj) * a + fj * b) + fi * ((1 - fj) * c + fj * e)
+        rows = []
+        for ii in ((i0,) if fi == 0 else (i0, i0 + 1)):
+            a = p[pad + ii:pad + ii + ny, pad + j0:pad + j0 + nx]
+            b = p[pad + ii:pad + ii + ny, pad + j0 + 1:pad + j0 + 1 + nx]
+            rows.append(a if fj == 0 else (1 - fj) * a + fj * b)
+        v = rows[0] if fi == 0 else (1 - fi) * rows[0] + fi * rows[1]
+        # a point on a grid line lies in the cells either side of it: it counts where one of them is whole
+        whole = np.zeros((ny, nx), bool)
+        for ci in ((i0,) if fi > 0 else (i0 - 1, i0)):
+            for cj in ((j0,) if fj > 0 else (j0 - 1, j0)):
+                whole |= cell[pad + ci:pad + ci + ny, pad + cj:pad + cj + nx]
+        v = np.where(whole, v, np.nan)
         out = better(out, v)  # NaN (a corner off the part) loses to any value
     return out

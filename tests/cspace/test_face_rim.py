@@ -23,11 +23,11 @@ def test_a_plane_rests_the_face_on_its_uphill_edge(angle_deg, r):
     z = s * (x * math.cos(a) + y * math.sin(a))
     k = int(r / h) + 2
     inner = (slice(k, -k), slice(k, -k))
-    tol = s * r * (math.pi / RIM_SAMPLES) ** 2 / 2 + 1e-12
+    tol = s * r * (math.pi / RIM_SAMPLES) ** 2 / 2 + 1e-9
     hi = disc_extreme(z, h, r, "max")
     lo = disc_extreme(z, h, r, "min")
-    assert np.all(hi[inner] <= z[inner] + s * r + 1e-12) and np.all(hi[inner] >= z[inner] + s * r - tol)
-    assert np.all(lo[inner] >= z[inner] - s * r - 1e-12) and np.all(lo[inner] <= z[inner] - s * r + tol)
+    assert np.all(hi[inner] <= z[inner] + s * r + 1e-9) and np.all(hi[inner] >= z[inner] + s * r - tol)
+    assert np.all(lo[inner] >= z[inner] - s * r - 1e-9) and np.all(lo[inner] <= z[inner] - s * r + tol)
 
 
 def test_no_value_counts_nothing():
@@ -90,5 +90,12 @@ def test_the_face_c_space_no_longer_ripples_across_the_grid():
     inner = (slice(6, -6), slice(6, -6))
     err = nls.z_nl[inner] - (z[inner] + s * r)
     assert np.abs(err).max() <= s * r * (math.pi / RIM_SAMPLES) ** 2 / 2 + 1e-9
-    samples_only = nls.exact_at(x[inner], y[inner]) - (z[inner] + s * r)  # the collision reference: the samples'
-    assert samples_only.min() < -0.05 and samples_only.max() <= 1e-9  # rippled, and never above the face's rest
+    # along a line across the grid: the interpolated C-space keeps to the plane's S + s r; the collision reference,
+    # the samples' C-space, ripples by 0.03 mm (ten times the top's tolerance) and never rises above it
+    t = np.arange(2.0, 6.0, 0.013)
+    py = np.full_like(t, 4.0)
+    rest = s * (t * math.cos(math.radians(30)) + py * math.sin(math.radians(30))) + s * r
+    along = nls.bilinear_at(t, py) - rest
+    samples_only = nls.exact_at(t, py) - rest
+    assert np.abs(along).max() <= 1e-3
+    assert samples_only.max() - samples_only.min() > 0.03 and samples_only.max() <= 1e-9

@@ -175,3 +175,22 @@ def test_a_circular_run_on_a_tilted_plane_in_closed_form():
     # the chords stand at most R (1 - cos(pi / 720)) = 14 um inside the circle
     np.testing.assert_allclose(top[inside], expected[inside], rtol=0, atol=2e-4)
     assert np.mean(top[inside] < raw[inside] - 1e-3) > 0.3  # the face did iron much of it
+
+
+@pytest.mark.parametrize("lift", [0.0, 0.1, 0.3, 0.49, 0.51, 0.8])
+def test_a_bead_rests_on_its_bed_within_the_face_radius(lift):
+    """A bed laid flat at B, then a run over it with its tip ``lift`` above where its bead of height h would sit:
+    under a face of radius 0.5 the bead lies on the bed (top B + h) up to 0.5 mm of lift, and hangs from the tip
+    beyond (top B + h + lift); a point tip always hangs it from the tip; with no bed under it, it hangs too."""
+    b, h = 1.0, 0.15
+    zm = ZMap(np.zeros((41, 61)), 0.1)
+    bed = np.full(zm.shape, np.nan)
+    bed[:, :] = b
+    beads = run_beads(np.array([[1.0, 2.0, b + h + lift], [5.0, 2.0, b + h + lift]]), 0.45, h)
+    mid = (20, 30)  # the run's centre line, away from its ends and its face's reach of them
+    for d, want in ((1.0, b + h if lift <= 0.5 else b + h + lift), (0.0, b + h + lift)):
+        w = fresh_windows(beads.move, beads.start_mm, beads.end_mm, len(beads.move), d)
+        top, _, _ = rasterise(beads, zm, face=w, under_mm=bed)
+        assert top[mid] == pytest.approx(want, abs=1e-12)
+        alone, _, _ = rasterise(beads, zm, face=w)
+        assert alone[mid] == pytest.approx(b + h + lift, abs=1e-12)

@@ -18,7 +18,8 @@ tolerance lower (the G-code's 1 um rounding of both heights stays inside the res
 moves the nozzle away from everything below it, so the shell's own guarantee stays; the raised stretch
 is a chain of points :data:`RAISE_STEP_MM` apart, each at the highest need over its two neighbouring
 pieces, so the straight lines between them clear every sample of the need. A segment is raised only where
-that takes at most ``max_raise_mm`` (the slicer: half a shell height), so the shell's beads stay under the
+that takes at most ``max_raise_mm`` (the slicer: half a shell height for a point tip, the face's radius for a flat
+face, whose beads rest on their bed), so the shell's beads stay under the
 next shell's surface; on slopes the cone cannot reach, where level bead tops stand far above S_j, raises
 without that bound piled up from run to run (peaks: 1.8 mm), and capped ones only lifted beads into later
 moves (peaks' raster: 6,434 -> 19,006 colliding moves), so those segments stay as planned.
@@ -128,10 +129,6 @@ def _raise_run(run: Run, pyr, kp, zmap: ZMap, sample_mm: float, slack_mm: float,
     over = np.zeros(n_seg, bool)
     over[k[need > q[:, 2] + slack_mm]] = True
     over[k[need > q[:, 2] + cap_mm]] = False  # out of reach of a bounded raise: left as planned
-    import os
-    if os.environ.get("NP_DIAG"):
-        dd = need - q[:, 2]
-        print("DIAG", run.shell, run.feature, int((dd > slack_mm).sum()), int((dd > cap_mm).sum()), float(dd.max()), file=__import__("sys").stderr)
     if not over.any():
         return run, 0
     need, seg_of = np.clip(need, q[:, 2], q[:, 2] + cap_mm), k

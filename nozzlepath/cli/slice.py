@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from dataclasses import dataclass
 
@@ -165,14 +166,19 @@ def params_from_args(args, printer) -> tuple[SliceParams, MachineParams]:
     return params, machine
 
 
-def self_check(text: str, zmap, nozzle, params: SliceParams, machine: MachineParams, *, quiet: bool) -> dict:
+def self_check(text: str, zmap, nozzle, params: SliceParams, machine: MachineParams, *, quiet: bool,
+               moves=None) -> dict:
     """The written file read back and simulated: collisions against the material laid before each move, over-fill
-    and the top surface's error (``simulate``'s keys; README, section slice)."""
+    and the top surface's error (``simulate``'s keys; README, section slice). ``moves``: the file's moves where
+    the writer has read them already (:attr:`~nozzlepath.gcode.write.Rendered.moves`)."""
     from ..gcode.read import parse_gcode
     from ..sim.collision import CollisionParams
     from ..sim.simulate import SimulationParams, simulate
 
-    moves = parse_gcode(text, source="the sliced part")
+    if moves is None:
+        moves = parse_gcode(text, source="the sliced part")
+    else:
+        moves = dataclasses.replace(moves, source="the sliced part")
     sim = simulate(moves, zmap, SimulationParams(offset_mm=machine.offset_mm, z_offset_mm=machine.z_offset_mm,
                                                  bead_width_mm=params.layers.width_mm),
                    nozzle=nozzle, collision=CollisionParams(tol_mm=params.tol_mm, clearance_mm=0.5 * params.z_hop_mm),
@@ -231,7 +237,8 @@ def slice_from_args(args, printer, params: SliceParams, machine: MachineParams) 
         report["est_print_time_s"] = rendered.est_print_time_s
     if part.regions is not None:
         report["top_regions"] = part.regions.to_dict()
-    report["self_check"] = check = self_check(rendered.text, zmap, nozzle, params, machine, quiet=args.quiet)
+    report["self_check"] = check = self_check(rendered.text, zmap, nozzle, params, machine,
+                                                  quiet=args.quiet, moves=rendered.moves)
     if check["collisions"]:
         w = check["worst"]
         raise CollisionError(

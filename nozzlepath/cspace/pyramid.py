@@ -98,6 +98,33 @@ def _t_parts(dx0, dx1, dy0, dy1, kp):
 
 
 @numba.njit(cache=True, inline="always")
+def _t_upper(dx0, dx1, dy0, dy1, kp):
+    """A height (mm) the envelope T stays at or under over every offset in [dx0, dx1] x [dy0, dy1] (cells): the
+    round part's at the farthest corner where all of it lies in reach, or the bottom of a part whose footprint
+    holds all of it; +inf where neither. Computed as the single-offset T is, so it bounds each offset's T as the
+    kernels compute it (every step is monotone in the offset's distance)."""
+    eps = FOOTPRINT_EPS
+    gx = max(abs(dx0), abs(dx1))
+    gy = max(abs(dy0), abs(dy1))
+    d2 = gx * gx + gy * gy
+    t = np.inf
+    if d2 <= kp.reach2 + eps:
+        r = math.sqrt(d2)
+        t = 0.0 if r <= kp.r_tip else min((r - kp.r_tip) * kp.slope, kp.cone_h)
+    b = kp.boxes
+    for k in range(b.shape[0]):
+        if dx0 >= b[k, 0] - eps and dx1 <= b[k, 1] + eps and dy0 >= b[k, 2] - eps and dy1 <= b[k, 3] + eps:
+            t = min(t, b[k, 4])
+    c = kp.discs
+    for k in range(c.shape[0]):
+        gx = max(abs(dx0 - c[k, 0]), abs(dx1 - c[k, 0]))
+        gy = max(abs(dy0 - c[k, 1]), abs(dy1 - c[k, 1]))
+        if gx * gx + gy * gy <= c[k, 2] + eps:
+            t = min(t, c[k, 3])
+    return t
+
+
+@numba.njit(cache=True, inline="always")
 def _t_lower(dx0, dx1, dy0, dy1, kp):
     """Lowest envelope height T (mm) over offsets [dx0, dx1] x [dy0, dy1] (cells); exact for a single offset."""
     return min(_t_radial(dx0, dx1, dy0, dy1, kp), _t_parts(dx0, dx1, dy0, dy1, kp))
@@ -156,6 +183,7 @@ def search_point(pyr, offs, shapes, qi, qj, best, kp, stack, bounds):
         size = 1 << cl
         nci = shapes[cl, 0]
         ncj = shapes[cl, 1]
+        base = sp
         for ci in range(2 * bi, min(2 * bi + 2, nci)):
             i0 = ci * size
             i1 = min(i0 + size, ny) - 1
@@ -183,11 +211,23 @@ def search_point(pyr, offs, shapes, qi, qj, best, kp, stack, bounds):
                     continue
                 if cl == 0:
                     best = bound  # a single sample: the bound is its exact contribution
-                else:
-                    stack[0, sp] = cl
-                    stack[1, sp] = ci
-                    stack[2, sp] = cj
-                    bounds[sp] = bound
+                    continue
+                # The block's highest sample (S = v) contributes at least v - T_upper: a value the maximum reaches,
+                # so it may raise best (pruning more, the result unchanged: the maximum of the same exact values).
+                best = max(best, v - _t_upper(dx0, dx1, dy0, dy1, kp))
+                if bound > best:
+                    # pushed in ascending bound, so that the most promising child is searched first
+                    e = sp
+                    while e > base and bounds[e - 1] > bound:
+                        stack[0, e] = stack[0, e - 1]
+                        stack[1, e] = stack[1, e - 1]
+                        stack[2, e] = stack[2, e - 1]
+                        bounds[e] = bounds[e - 1]
+                        e -= 1
+                    stack[0, e] = cl
+                    stack[1, e] = ci
+                    stack[2, e] = cj
+                    bounds[e] = bound
                     sp += 1
     return best
 

@@ -296,13 +296,16 @@ def _command(raw: str) -> str:
     return f"{m.group(1)}{int(m.group(2))}" if m else ""
 
 
-def estimate_gcode(text: str, limits: MotionLimits, *, source: str = "<string>") -> MotionEstimate:
+def estimate_gcode(text: str, limits: MotionLimits, *, source: str = "<string>",
+                   moves: Moves | None = None) -> MotionEstimate:
     """Print time of G-code ``text`` under ``limits``: every move, plus dwells; no homing or heating.
 
     ``M204`` and ``SET_VELOCITY_LIMIT`` in the file change the limits from their line on, as in Klipper.
+    ``moves``: ``parse_gcode(text)`` where the caller has read it already (else it is read here).
     """
     first_limits = limits
-    moves = parse_gcode(text, source=source)
+    if moves is None:
+        moves = parse_gcode(text, source=source)
     stop_lines, home_lines, dwells, change_lines = [], [], [], []
     for k, raw in enumerate(text.splitlines(), start=1):
         if raw.startswith(_NO_COMMAND_PREFIXES):

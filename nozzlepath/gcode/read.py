@@ -60,6 +60,10 @@ _PLAIN_WORD = re.compile(r" ([XYZEF])([^ ]+)")
 #: The range of each word of a move (G0-G3, G28, G92): coordinates and arc centres as positions, E as filament,
 #: F from 0 (some tools write F0 for "unchanged") to the fastest feed (:mod:`nozzlepath.limits` says why).
 WORD_RANGES = {**dict.fromkeys("XYZIJR", POSITION_MM), "E": FILAMENT_MM, "F": Range(0.0, FEED_MM_MIN.high)}
+#: (low, high) of each word of a plain move, for the short path.
+_PLAIN_BOUNDS = {k: (WORD_RANGES[k].low, WORD_RANGES[k].high) for k in "XYZEF"}
+_FAR_MM = POSITION_MM.high
+_E_LOW, _E_HIGH = FILAMENT_MM.low, FILAMENT_MM.high
 _WORD_WHAT = {**dict.fromkeys("XYZ", "a coordinate, mm"), **dict.fromkeys("IJR", "an arc's centre or radius, mm"),
               "E": "mm of filament", "F": "a feed, mm/min"}
 
@@ -229,11 +233,11 @@ class _Reader:
             refill = min(de, self.retracted)
             self.retracted -= refill
             deposit = de - refill
-        far = POSITION_MM.high
+        far = _FAR_MM
         if not (-far <= end[0] <= far and -far <= end[1] <= far and -far <= end[2] <= far):
             self.fail(lineno, self.line_text, f"the move reaches X{end[0]:.6g} Y{end[1]:.6g} Z{end[2]:.6g}, beyond "
                       f"any printer (every coordinate within +/-{POSITION_MM.high:g} mm)")
-        if not FILAMENT_MM.low <= self.e_logical <= FILAMENT_MM.high:
+        if not _E_LOW <= self.e_logical <= _E_HIGH:
             self.fail(lineno, self.line_text, f"E reaches {self.e_logical:.6g} mm of filament, beyond any print "
                       f"(within +/-{FILAMENT_MM.high:g} mm)")
         p = self.pos
@@ -243,10 +247,17 @@ class _Reader:
 
     def target(self, w):
         """Machine XYZ a move's X Y Z words lead to."""
-        end = list(self.pos)
-        for k, axis in enumerate("XYZ"):
-            if axis in w:
-                end[k] = (self.pos[k] + w[axis]) if not self.abs_xyz else (w[axis] + self.shift[k])
+        pos = self.pos
+        end = list(pos)
+        if self.abs_xyz:
+            shift = self.shift
+            for k, axis in ((0, "X"), (1, "Y"), (2, "Z")):
+                if axis in w:
+                    end[k] = w[axis] + shift[k]
+        else:
+            for k, axis in ((0, "X"), (1, "Y"), (2, "Z")):
+                if axis in w:
+                    end[k] = pos[k] + w[axis]
         return end
 
     def delta_e(self, w):
@@ -344,9 +355,14 @@ class _Reader:
         self.line_text = text
         plain = _PLAIN_MOVE.fullmatch(text)
         if plain is not None:
-            words = [(letter, float(value)) for letter, value in _PLAIN_WORD.findall(plain.group(2))]
-            w = dict(words)  # a repeated word: the last counts, as on the general path
-            if all(WORD_RANGES[k].low <= v <= WORD_RANGES[k].high for k, v in words):  # else: refused below
+            w = {}  # a repeated word: the last counts, as on the general path
+            for letter, value in _PLAIN_WORD.findall(plain.group(2)):
+                v = float(value)
+                lo, hi = _PLAIN_BOUNDS[letter]
+                if not lo <= v <= hi:  # refused below
+                    break
+                w[letter] = v
+            else:
                 if plain.group(3) is not None:
                     self.comment(plain.group(3), lineno, text)
                 self.linear(lineno, w)

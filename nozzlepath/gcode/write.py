@@ -38,6 +38,7 @@ and optionally the typed fields of :class:`~nozzlepath.paths.toolpath.Pass`: ``f
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -53,6 +54,7 @@ from .motion import axis_limited_feed_mm_min, estimate_gcode, format_dhms
 from .numbers import fixed_text, require_finite, round_decimals
 from .placement import placement_comment
 from .printer import PrinterProfile
+from .read import Moves, parse_gcode
 
 XYZ_DECIMALS = 3
 E_DECIMALS = 5
@@ -205,12 +207,15 @@ def _placed(points: np.ndarray, z_offset: float) -> np.ndarray:
 class Rendered:
     """A written G-code file: its text, the motion model's print time (None when bare) and the part's box.
 
-    ``part_box_mm``: ((x0, y0, z0), (x1, y1, z1)) of every move of the toolpath, G-code mm.
+    ``part_box_mm``: ((x0, y0, z0), (x1, y1, z1)) of every move of the toolpath, G-code mm. ``moves``: with a
+    printer, the file's moves as :func:`~nozzlepath.gcode.read.parse_gcode` reads ``text`` (the time model read
+    them; ``source`` '<string>'), so that a caller checking the file need not read it again; None when bare.
     """
 
     text: str
     est_print_time_s: float | None
     part_box_mm: tuple
+    moves: Moves | None = None
 
 
 class _Progress:
@@ -447,7 +452,9 @@ def _with_printer(toolpath, m: MachineParams, printer: PrinterProfile) -> Render
         out.append(_Progress())
 
     real = [line for line in out if isinstance(line, str)]
-    est = estimate_gcode("\n".join(real) + "\n", printer.limits)
+    real_text = "\n".join(real) + "\n"
+    moves = parse_gcode(real_text)
+    est = estimate_gcode(real_text, printer.limits, moves=moves)
     total = est.total_s
     slots, next_line = [], 1
     for line in out:
@@ -457,6 +464,7 @@ def _with_printer(toolpath, m: MachineParams, printer: PrinterProfile) -> Render
             slots.append(next_line)
     elapsed = iter(est.elapsed_before_line_s(slots).tolist())
     text, last = [], None
+    line_of_real = [0]  # 1-based line in the file of each line of real_text (which lacks the estimate and M73)
     for k, line in enumerate(out):
         if k == estimate_slot:
             text.append(f"; estimated printing time (normal mode) = {format_dhms(total)}")
@@ -469,7 +477,12 @@ def _with_printer(toolpath, m: MachineParams, printer: PrinterProfile) -> Render
                 last = progress
         else:
             text.append(line)
-    return Rendered("\n".join(text) + "\n", total, box)
+            line_of_real.append(len(text))
+    # The lines added are a comment and M73s, which the reader skips: the same moves, on their lines in the file
+    # (unless a profile's text held a character that splits lines for the reader, so real_text's count is off).
+    moves = (dataclasses.replace(moves, line=np.asarray(line_of_real, dtype=np.int64)[moves.line],
+                                 lines_read=len(text)) if moves.lines_read == len(real) else None)
+    return Rendered("\n".join(text) + "\n", total, box, moves)
 
 
 def render_gcode(toolpath, machine: MachineParams | None = None, printer: PrinterProfile | None = None) -> Rendered:

@@ -1,4 +1,5 @@
-"""Meshes (STL, 3MF, OBJ, PLY, OFF) as Z-maps: read and check with trimesh, place, take the exact top envelope.
+"""Meshes (STL, 3MF, OBJ, PLY, OFF) as Z-maps: read (binary STL by numpy, the rest by trimesh) and check, place, take
+the exact top envelope.
 
 The Z-map of a mesh holds, at each node, the highest z of the mesh over it (NaN where no triangle lies
 over the node): the part's top as seen from above, overhangs below it ignored. Placement, as a slicer
@@ -24,7 +25,7 @@ from ..errors import InputError, ParameterError, SurfaceError, SurfaceWarning, r
 from ..fileio import MAX_INPUT_ENV, max_input_bytes, read_input
 from ..limits import POSITION_MM
 from ..memory import GRID_BYTES_PER_NODE, MESH_BYTES_PER_FILE_BYTE, MESH_BYTES_PER_STL_TRIANGLE, require_memory
-from .stl import STL_RECORD
+from .stl import STL_RECORD, is_binary_stl, read_binary_stl
 from .zmap import DEFAULT_SPACING_MM, ZMap, validate_spacing
 
 MESH_SUFFIXES = {".stl": "stl", ".3mf": "3mf", ".obj": "obj", ".ply": "ply", ".off": "off"}
@@ -227,8 +228,6 @@ def read_mesh(path, *, units: str | None = None, params: MeshParams | None = Non
     The memory parsing needs is estimated before it (:data:`~nozzlepath.memory.MESH_BYTES_PER_FILE_BYTE`), and a
     3MF's members' inflated sizes are bounded from its zip directory.
     """
-    import trimesh  # soft dependency: only meshes need it
-
     path = os.fspath(path)
     suffix = os.path.splitext(path)[1].lower()
     kind = MESH_SUFFIXES.get(suffix)
@@ -239,17 +238,23 @@ def read_mesh(path, *, units: str | None = None, params: MeshParams | None = Non
     if kind == "obj":
         _check_obj_indices(path, data)
     _require_parse_memory(path, data, kind)
-    if params is not None and kind == "stl" and len(data) == 84 + STL_RECORD.itemsize * int.from_bytes(data[80:84],
-                                                                                                      "little"):
-        # a binary STL's grid from its records as they lie in the file, before trimesh copies them
+    binary = kind == "stl" and is_binary_stl(data)
+    if params is not None and binary:
+        # a binary STL's grid from its records as they lie in the file, before they are copied
         with np.errstate(invalid="ignore", over="ignore"):
             check_mesh_grid(np.frombuffer(data, STL_RECORD, offset=84)["vertices"], params, UNITS_MM[units or "mm"])
     file_units = None
     try:
-        if kind == "stl":  # trimesh's STL reader without a Trimesh object (no caches, no hashing: 1 M triangles)
+        if binary:  # as trimesh reads it, without importing trimesh (0.27 s of a slice's start-up)
+            vertices, faces = read_binary_stl(data)
+        elif kind == "stl":  # ASCII: trimesh's STL reader without a Trimesh object (no caches, no hashing)
+            import trimesh  # soft dependency: only meshes other than binary STL need it
+
             loaded = trimesh.exchange.stl.load_stl(io.BytesIO(data))
             vertices, faces = loaded.get("vertices", np.zeros((0, 3))), loaded.get("faces", np.zeros((0, 3)))
         else:
+            import trimesh
+
             scene = trimesh.load_scene(io.BytesIO(data), file_type=kind, process=False)
             mesh = scene.to_mesh()
             vertices, faces = mesh.vertices, mesh.faces

@@ -1,4 +1,4 @@
-"""A Z-map as a watertight solid: triangulated top surface, flat bottom, vertical side walls; binary STL out.
+"""A Z-map as a watertight solid: triangulated top surface, flat bottom, vertical side walls; binary STL out (and in).
 
 The solid covers the grid cells whose four corner nodes all hold material (finite heights). Each such
 cell gives two top triangles (diagonal from node (i, j) to (i+1, j+1)) and two bottom triangles; every
@@ -18,6 +18,19 @@ from .zmap import ZMap
 _STL_HEADER = b"nozzlepath Z-map solid".ljust(80, b" ")
 #: One triangle of a binary STL: normal, three vertices (float32, little-endian), attribute bytes.
 STL_RECORD = np.dtype([("normal", "<f4", (3,)), ("vertices", "<f4", (3, 3)), ("attr", "<u2")])
+
+
+def is_binary_stl(data: bytes) -> bool:
+    """Whether ``data`` is a binary STL by its length: the 84-byte header and as many records as it counts (the test
+    trimesh's reader makes; anything else is read as ASCII)."""
+    return len(data) >= 84 and len(data) == 84 + STL_RECORD.itemsize * int.from_bytes(data[80:84], "little")
+
+
+def read_binary_stl(data: bytes) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices (3n, 3) float32 mm, faces (n, 3) int64) of a binary STL (:func:`is_binary_stl`), as trimesh's
+    reader gives them (every triangle's own three vertices in file order), without importing trimesh."""
+    vertices = np.frombuffer(data, STL_RECORD, offset=84)["vertices"].reshape(-1, 3)
+    return vertices, np.arange(vertices.shape[0], dtype=np.int64).reshape(-1, 3)
 
 
 def zmap_solid_triangles(zmap: ZMap, bottom_mm: float) -> np.ndarray:

@@ -298,6 +298,7 @@ def test_a_binary_stl_grid_is_checked_from_its_records_before_parsing(tmp_path, 
         raise AssertionError("parsed before the grid was checked")
 
     monkeypatch.setattr(trimesh.exchange.stl, "load_stl", never)
+    monkeypatch.setattr(nozzlepath.surface.mesh, "read_binary_stl", never)  # binary STL: read without trimesh
     argv = ["zmap", str(path), "--spacing", "0.001", "--rotate-x", str(rotate), "-o", str(tmp_path / "o.npz")]
     assert main(argv) == 2
     err = capsys.readouterr().err

@@ -240,3 +240,37 @@ def test_garbage_is_a_surface_error_never_a_crash(tmp_path_factory, kind, which,
         except SurfaceError:
             return
     assert isinstance(z, ZMap)
+
+
+@settings(max_examples=30, deadline=None)
+@given(n=st.integers(0, 40), seed=st.integers(0, 2**31), extra=st.sampled_from([b"", b"x", b"\0" * 49]))
+def test_a_binary_stl_is_read_as_trimesh_reads_it(n, seed, extra):
+    import io
+
+    from nozzlepath.surface.stl import is_binary_stl, read_binary_stl, stl_bytes
+
+    tri = np.random.default_rng(seed).normal(size=(n, 3, 3)) * 100
+    data = stl_bytes(tri) + extra
+    assert is_binary_stl(data) == (extra == b"")
+    if extra:  # not a binary STL by its length: trimesh would read it as ASCII
+        return
+    want = trimesh.exchange.stl.load_stl(io.BytesIO(data))
+    vertices, faces = read_binary_stl(data)
+    if n == 0:
+        assert "vertices" not in want and vertices.shape == (0, 3) and faces.shape == (0, 3)
+        return
+    assert vertices.dtype == want["vertices"].dtype and vertices.tobytes() == want["vertices"].tobytes()
+    assert np.array_equal(faces, want["faces"]) and faces.dtype == np.int64
+
+
+def test_a_binary_stl_loads_without_trimesh(tmp_path):
+    import subprocess
+    import sys
+
+    path = tmp_path / "dome.stl"
+    write_zmap_stl(path, ZMap(np.fromfunction(lambda i, j: 2.0 - 0.01 * ((i - 5) ** 2 + (j - 5) ** 2), (11, 11)), 1.0),
+                   base_mm=1.0)
+    code = ("import sys; from nozzlepath import load_surface; z = load_surface(sys.argv[1], spacing_mm=0.5); "
+            "print(z.shape, 'trimesh' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True, check=True)
+    assert out.stdout.split()[-1] == "False", out.stdout

@@ -667,6 +667,9 @@ def build_pyramids(z: np.ndarray, nozzle: Nozzle, h: float):
     S, S - cot*x, S + cot*x, S - cot*y, S + cot*y (x, y in cells times h), stacked as rows."""
     offs, shapes, size = pyramid_layout(*z.shape)
     pyr = np.empty((5, size), np.float64)
+    # read-only, as a ZMap's heights are: one compiled specialisation for every caller (2.5 s of a first run's compile)
+    z = np.ascontiguousarray(z, np.float64).view()
+    z.flags.writeable = False
     _fill_pyramids(z, nozzle.cone_slope * h, pyr, offs, shapes)
     return pyr, offs, shapes
 

@@ -1,11 +1,13 @@
-"""Environment steps per second of the step-length environments, on one core.
+"""Environment steps per second of the step-length and fall-line top environments beside CartPole-v1, on one core.
 
     python benchmarks/bench_env.py [--steps 20000] [--seed 0]
 
 Target (issue 6): at least 10,000 steps/s on one core. Numba runs single-threaded here
 (NUMBA_NUM_THREADS=1 unless set). Each row runs ``--steps`` steps of one policy through
 ``gymnasium.make`` (TimeLimit, order and passive checkers included) or the bare class, with the
-resets it needs (each reset draws a 16 x 16 mm random surface and computes its NL-surface);
+resets it needs (each reset draws a 16 x 16 mm random surface and computes its NL-surface; the fall-line top's an
+8 x 8 mm seeded top, its NL-surface and its streamlines); CartPole-v1 (Gymnasium's reference) runs in the same
+process as the yardstick;
 "steps/s" counts everything, "steps/s w/o reset" leaves the reset time out; "steps/cpu-s" and "cpu ms/reset"
 divide by the process's CPU time instead, the figures that hold on a shared machine under load.
 
@@ -34,6 +36,7 @@ import gymnasium as gym  # noqa: E402
 from _machine import print_machine  # noqa: E402
 
 import envs  # noqa: E402
+from envs.fall_line_top import FallLineTopEnv  # noqa: E402
 from envs.step_length import StepLengthEnv  # noqa: E402
 
 
@@ -92,7 +95,7 @@ def memory_rows(marks, seed: int):
     print(f"\nmemory (fresh process, random actions, NUMBA_NUM_THREADS={USER_THREADS or 'unset: all cores'}):")
     print("{:26} {:>8} {:>7} {:>9} {:>9} {:>16}".format("environment", "steps", "resets", "start MB", "RSS MB",
                                                          "KB/reset from 10k"))
-    for env_id in envs.ENV_IDS:
+    for env_id in envs.ENV_IDS + envs.FALL_LINE_IDS:
         cmd = [sys.executable, "-c", MEMORY_CHILD, env_id, str(seed), ",".join(map(str, marks))]
         r = json.loads(subprocess.run(cmd, capture_output=True, text=True, env=env, check=True).stdout)
         first = r["marks"][str(marks[0])]
@@ -126,10 +129,15 @@ def main(argv=None) -> int:
         ("StepLength-v0 (gym.make)", lambda: gym.make(envs.ENV_IDS[0]), "greedy", greedy),
         ('StepLength-v0, line_check="planner"', lambda: gym.make(envs.ENV_IDS[0], line_check="planner"), "random",
          sample),
+        ("FallLineTop-v0 (gym.make)", lambda: gym.make(envs.FALL_LINE_IDS[0]), "random", sample),
+        ("FallLineTopContinuous-v0 (gym.make)", lambda: gym.make(envs.FALL_LINE_IDS[1]), "random", sample),
+        ("FallLineTopEnv (bare class)", lambda: FallLineTopEnv(), "random", sample),
+        ("FallLineTop-v0 (gym.make)", lambda: gym.make(envs.FALL_LINE_IDS[0]), "greedy", greedy),
+        ("CartPole-v1 (gym.make)", lambda: gym.make("CartPole-v1"), "random", sample),
     ]
-    warm = StepLengthEnv()
-    warm.reset(seed=args.seed)  # compile / load the numba caches outside the timings
-    warm.step(0)
+    for warm in (StepLengthEnv(), FallLineTopEnv()):
+        warm.reset(seed=args.seed)  # compile / load the numba caches outside the timings
+        warm.step(0)
     head = ("environment", "policy", "steps", "resets", "steps/s", "w/o reset", "ms/reset", "steps/cpu-s",
             "cpu ms/reset")
     print("{:38} {:7} {:>7} {:>6} {:>9} {:>10} {:>9} {:>12} {:>12}".format(*head))

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import operator
 from collections.abc import Sequence
 
 import gymnasium as gym
@@ -20,6 +19,7 @@ from nozzlepath.paths.toolpath import PlanParams
 from nozzlepath.paths.top.steps import MIN_STEP_CELLS, step_rule
 from nozzlepath.surface.zmap import ZMap
 
+from .actions import StepActions, parse_fractions
 from .profile import (
     advance,
     greedy_end,
@@ -46,17 +46,7 @@ def _number(name: str, value, low: float, high: float = math.inf, *, low_open: b
     return number(name, value, low=low, low_open=low_open, high=None if high == math.inf else high)
 
 
-def _fractions(name: str, values) -> np.ndarray:
-    try:
-        arr = np.array([float(v) for v in values], dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a sequence of numbers, got {values!r}") from None
-    if arr.size == 0 or not np.isfinite(arr).all() or (arr <= 0).any() or (np.diff(arr) <= 0).any():
-        raise ParameterError(f"{name} must be a non-empty, strictly increasing sequence of numbers > 0, got {values!r}")
-    return arr
-
-
-class StepLengthEnv(gym.Env):
+class StepLengthEnv(StepActions, gym.Env):
     """Choose the step length (NL-line length) of the paper's XY-parallel toolpath planner.
 
     ## Description
@@ -219,11 +209,11 @@ class StepLengthEnv(gym.Env):
         if not isinstance(continuous, (bool, np.bool_)):
             raise ParameterError(f"continuous must be True or False, got {continuous!r}")
         self.continuous = bool(continuous)
-        self.step_fractions = _fractions("step_fractions", step_fractions)
+        self.step_fractions = parse_fractions("step_fractions", step_fractions)
         if self.step_fractions[-1] > 1.0:
             raise ParameterError(f"step_fractions must be <= 1 (fractions of lambda_max), got {step_fractions!r}")
         self.min_fraction = _number("min_fraction", min_fraction, 0.0, 1.0 - 1e-9)
-        self.lookahead_mm = _fractions("lookahead_fractions", lookahead_fractions) * self.params.lambda_max_mm
+        self.lookahead_mm = parse_fractions("lookahead_fractions", lookahead_fractions) * self.params.lambda_max_mm
         if n_passes is not None and (not isinstance(n_passes, (int, np.integer)) or isinstance(n_passes, bool)
                                      or n_passes < 1):
             raise ParameterError(f"n_passes must be None (the whole part) or an integer >= 1, got {n_passes!r}")
@@ -333,37 +323,6 @@ class StepLengthEnv(gym.Env):
 
     # --- actions ----------------------------------------------------------------------------
 
-    def fraction_of(self, action) -> float:
-        """The fraction of lambda_max that ``action`` asks for; ParameterError for an action outside the space.
-
-        Continuous: one finite number, clipped to [-1, 1]. Discrete: an integer rung in [0, n - 1].
-        """
-        if self.continuous:
-            try:
-                a = np.asarray(action, dtype=np.float64)
-            except (TypeError, ValueError):
-                a = np.array([np.nan])
-            if a.size != 1 or not np.isfinite(a).all():
-                raise ParameterError(f"action must be one finite number (clipped to [-1, 1]), got {action!r}")
-            a = min(1.0, max(-1.0, float(a.ravel()[0])))
-            return self.min_fraction + 0.5 * (a + 1.0) * (1.0 - self.min_fraction)
-        n = self.step_fractions.size
-        try:
-            k = operator.index(action)
-        except TypeError:
-            k = -1
-        if not 0 <= k < n:
-            raise ParameterError(f"action must be an integer in [0, {n - 1}] (a rung of step_fractions), "
-                                 f"got {action!r}")
-        return float(self.step_fractions[k])
-
-    def action_for_fraction(self, fraction: float):
-        """The action asking for ``fraction`` of lambda_max (continuous: clipped; discrete: the largest rung <= it)."""
-        if self.continuous:
-            f = min(1.0, max(self.min_fraction, float(fraction)))
-            return np.array([2.0 * (f - self.min_fraction) / (1.0 - self.min_fraction) - 1.0], dtype=np.float32)
-        k = int(np.searchsorted(self.step_fractions, float(fraction) * (1 + 1e-9), side="right")) - 1
-        return max(k, 0)
 
     def _feed_per_fraction(self) -> float:
         """Feed advance (mm) per unit fraction: lambda_max cos(alpha_f), the paper's x += lambda cos(alpha_f)."""

@@ -28,7 +28,7 @@ from nozzlepath.surface.zmap import ZMap
 FEATURE_KINDS = ("bump", "wave", "ridge")
 
 
-def _range(name: str, value, low: float) -> tuple[float, float]:
+def number_range(name: str, value, low: float) -> tuple[float, float]:
     """A pair (min, max) of finite numbers with low < min <= max; ParameterError naming ``name`` otherwise."""
     try:
         a, b = value
@@ -92,8 +92,8 @@ class SurfaceSpec:
         set_(self, "spacing_mm", h)
         set_(self, "size_mm", size)
         set_(self, "n_features", (n0, n1))
-        set_(self, "feature_size_mm", _range("feature_size_mm", self.feature_size_mm, 0.0))
-        set_(self, "curvature_per_mm", _range("curvature_per_mm", self.curvature_per_mm, 0.0))
+        set_(self, "feature_size_mm", number_range("feature_size_mm", self.feature_size_mm, 0.0))
+        set_(self, "curvature_per_mm", number_range("curvature_per_mm", self.curvature_per_mm, 0.0))
         set_(self, "max_slope_deg", slope)
         set_(self, "base_height_mm", base)
         set_(self, "kinds", kinds)

@@ -26,7 +26,7 @@ from nozzlepath.surface.zmap import ZMap
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SMALL = SurfaceSpec(size_mm=5.0)  # 51 x 51 nodes: fast resets
 H = 0.1
-REGISTERED = sorted(i for i in gym.registry if i.startswith("nozzlepath/"))
+REGISTERED = sorted(i for i in gym.registry if i.startswith("nozzlepath/StepLength"))
 
 
 def plane(size_mm=6.0, slope=0.0):
@@ -78,6 +78,7 @@ def test_envs_need_neither_torch_nor_sb3():
 
 def test_registered_ids_and_spaces():
     assert REGISTERED == sorted(envs.ENV_IDS)
+    assert sorted(i for i in gym.registry if i.startswith("nozzlepath/")) == sorted(envs.ENV_IDS + envs.FALL_LINE_IDS)
     discrete = gym.make(envs.ENV_IDS[0])
     continuous = gym.make(envs.ENV_IDS[1])
     assert discrete.spec.max_episode_steps == envs.MAX_EPISODE_STEPS

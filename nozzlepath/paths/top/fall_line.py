@@ -133,7 +133,7 @@ def nl_gradient(nls: NLSurface) -> tuple[np.ndarray, np.ndarray]:
 
 
 @numba.njit(cache=True)
-def _at(xs, ys, cum, a):
+def polyline_at(xs, ys, cum, a):
     """XY at arc length ``a`` along the polyline; beyond its ends, along the end segments extended."""
     n = xs.shape[0]
     k = np.searchsorted(cum, a) - 1
@@ -144,12 +144,61 @@ def _at(xs, ys, cum, a):
 
 
 @numba.njit(cache=True)
+def rule_step(fld, xs, ys, cum, s, z, lam_max, tol):
+    """The paper's rule at feed distance ``s`` (NL height ``z``) along an XY polyline: (first try ds, R_f, alpha_f).
+
+    The circle through the NL-surface at s, s + d, s + 2d (d = lambda_max / 2, at most half of what is left, at
+    least h / 2) gives lambda = min(lambda_max, 2 sqrt(2 tol R_f)); alpha_f is the chord's inclination to
+    s + lambda (radians), and the first try ds = lambda cos(alpha_f)^1.5 * FIRST_TRY (mm, before the shortest
+    step and the line's end apply: :func:`checked_step`).
+    """
+    h = fld.geo.h
+    rem = cum[-1] - s
+    d = max(min(0.5 * lam_max, 0.5 * rem), 0.5 * h)
+    xa, ya = polyline_at(xs, ys, cum, s + d)
+    xb, yb = polyline_at(xs, ys, cum, s + 2.0 * d)
+    r = circle_radius(d, z, nlfield.height(fld, xa, ya), nlfield.height(fld, xb, yb))
+    lam = lam_max if r == np.inf else min(lam_max, 2.0 * math.sqrt(2.0 * tol * r))
+    xf, yf = polyline_at(xs, ys, cum, s + lam)
+    zf = nlfield.height(fld, xf, yf)
+    af = math.atan2(zf - z, lam) if zf == zf and z == z else 0.0
+    # the vertical sagitta of a chord inclined at af is its normal one / cos(af): aim at tol vertically
+    return lam * math.cos(af) * math.sqrt(math.cos(af)) * FIRST_TRY, r, af
+
+
+@numba.njit(cache=True)
+def checked_step(fld, xs, ys, cum, s, x, y, z, ds, tol, step_min):
+    """The step of (at most) ``ds`` mm from NL-point (x, y, z) at feed distance ``s`` along an XY polyline, as the
+    planner takes it: at least ``step_min``, to the line's end when less than ``step_min`` would be left, and
+    shortened (:func:`shorter`) until its NL-line is within tol, as written (:func:`checked_end`).
+
+    Returns (s1, x1, y1, z1, gouge, float, broken, splits): ``broken`` where the line is still off by more than
+    tol at the shortest step (a jump of the C-space: the run breaks there), ``splits`` the shortenings.
+    """
+    length = cum[-1]
+    ds = max(ds, step_min)
+    if length - (s + ds) < step_min:
+        ds = length - s
+    splits = 0
+    while True:
+        s1 = s + ds
+        x1, y1 = polyline_at(xs, ys, cum, s1)
+        x1, y1, z1, g, f = checked_end(fld, x, y, z, x1, y1, tol)  # checked as it will be written
+        dev = max(g, f)
+        if dev <= tol:
+            return s1, x1, y1, z1, g, f, False, splits
+        if ds <= step_min * (1.0 + LENGTH_EPS_MM):
+            return s1, x1, y1, z1, g, f, True, splits
+        splits += 1
+        ds = shorter(ds, step_min, tol, dev)
+
+
+@numba.njit(cache=True)
 def _march_polyline(fld, xs, ys, cum, lam_max, tol, step_min, out_x, out_y, out_z, out_brk):
     """The paper's rule and the line check along an XY polyline (the raster's ``_march`` in the path's direction).
 
     Returns (n_points, n_splits, n_breaks, max gouge, max float) of the printed lines.
     """
-    h = fld.geo.h
     length = cum[-1]
     s = 0.0
     x, y = snap(xs[0]), snap(ys[0])
@@ -161,32 +210,9 @@ def _march_polyline(fld, xs, ys, cum, lam_max, tol, step_min, out_x, out_y, out_
     gmax = 0.0
     fmax = 0.0
     while length - s > LENGTH_EPS_MM:
-        rem = length - s
-        d = max(min(0.5 * lam_max, 0.5 * rem), 0.5 * h)
-        xa, ya = _at(xs, ys, cum, s + d)
-        xb, yb = _at(xs, ys, cum, s + 2.0 * d)
-        r = circle_radius(d, z, nlfield.height(fld, xa, ya), nlfield.height(fld, xb, yb))
-        lam = lam_max if r == np.inf else min(lam_max, 2.0 * math.sqrt(2.0 * tol * r))
-        xf, yf = _at(xs, ys, cum, s + lam)
-        zf = nlfield.height(fld, xf, yf)
-        af = math.atan2(zf - z, lam) if zf == zf and z == z else 0.0
-        # the vertical sagitta of a chord inclined at af is its normal one / cos(af): aim at tol vertically
-        ds = max(lam * math.cos(af) * math.sqrt(math.cos(af)) * FIRST_TRY, step_min)
-        if length - (s + ds) < step_min:
-            ds = length - s
-        broken = False
-        while True:
-            s1 = s + ds
-            x1, y1 = _at(xs, ys, cum, s1)
-            x1, y1, z1, g, f = checked_end(fld, x, y, z, x1, y1, tol)  # checked as it will be written
-            dev = max(g, f)
-            if dev <= tol:
-                break
-            if ds <= step_min * (1.0 + LENGTH_EPS_MM):
-                broken = True  # a jump of the C-space
-                break
-            splits += 1
-            ds = shorter(ds, step_min, tol, dev)
+        ds, _, _ = rule_step(fld, xs, ys, cum, s, z, lam_max, tol)
+        s1, x1, y1, z1, g, f, broken, ns = checked_step(fld, xs, ys, cum, s, x, y, z, ds, tol, step_min)
+        splits += ns
         out_brk[n - 1] = broken
         if broken:
             breaks += 1
@@ -386,7 +412,7 @@ def plan_top(surface, params: PlanParams | None = None, *, extrusion: ExtrusionP
     fall = fall or FallLineParams()
     nls = resolve_surface(surface, nozzle)
     zm = nls.zmap
-    gap_min, _ = gap_bounds_mm(nls, params, extrusion, fall)
+    gap_bounds_mm(nls, params, extrusion, fall)  # a bead too tall for a flat top is refused before any work
     unreachable = require_printable(nls, params.reach_tolerance_mm, params.allow_unprintable)
     loops = perimeter_loops(zm) if params.perimeters else []
     walker = Walker(nls, params)
@@ -399,6 +425,22 @@ def plan_top(surface, params: PlanParams | None = None, *, extrusion: ExtrusionP
     for line, k, kind in tqdm(todo, desc="plan", unit="path", file=sys.stderr,
                               disable=not (progress and sys.stderr.isatty())):
         free += [(r, k, kind) for r in _polyline_runs(fld, line, params, walker)]
+    return top_from_runs(nls, params, extrusion, fall, fixed, free, walker, n_lines=len(streams) + len(rasters),
+                         n_perimeters=len(loops), unreachable=unreachable)
+
+
+def top_from_runs(nls: NLSurface, params: PlanParams, extrusion: ExtrusionParams, fall: FallLineParams, fixed: list,
+                  free: list, walker: Walker, *, n_lines: int, n_perimeters: int, unreachable: float) -> Toolpath:
+    """The top's Toolpath from its NL-point runs: short runs dropped, ordered, extruded and joined by travels.
+
+    ``fixed`` and ``free`` are lists of (points (n, 3) mm, line index, kind): perimeter runs first in their order,
+    then the fall-line and raster runs, ordered here (greedy nearest-end chaining; ``fall.descend`` prints the
+    fall-line runs downhill). ``walker`` carries the line checks' counts and extremes (:class:`Walker`). A run
+    shorter than the bead width is not printed (counted in ``n_short_runs``). :func:`plan_top` ends here, and so
+    may any other choice of the NL-points along the same lines (``envs.fall_line_top``).
+    """
+    zm = nls.zmap
+    gap_min, _ = gap_bounds_mm(nls, params, extrusion, fall)
     runs, short = [], []
     for r in fixed + free:  # no run shorter than a bead is printed on its own, as the raster's
         (runs if np.hypot(*np.diff(r[0][:, :2], axis=0).T).sum() >= params.width_mm else short).append(r)
@@ -431,8 +473,8 @@ def plan_top(surface, params: PlanParams | None = None, *, extrusion: ExtrusionP
         passes=tuple(passes), travels=tuple(travels), params=params, extrusion=extrusion,
         origin_mm=zm.origin_mm, safe_z_mm=safe_z, max_gouge_mm=float(walker.gouge),
         max_float_mm=float(walker.float), printable=unreachable == 0,
-        unreachable_fraction=unreachable, n_lines=len(streams) + len(rasters),
-        n_perimeters=len(loops), n_splits=int(walker.splits), n_breaks=int(walker.breaks),
+        unreachable_fraction=unreachable, n_lines=n_lines,
+        n_perimeters=n_perimeters, n_splits=int(walker.splits), n_breaks=int(walker.breaks),
         min_pick_spacing_mm=float(gap_min), n_short_runs=len(short),
         short_run_length_mm=float(sum(np.linalg.norm(np.diff(r[0], axis=0), axis=1).sum() for r in short)),
     )

@@ -49,11 +49,12 @@ UM_PER_MM = 1000.0
 
 @numba.njit(cache=True)
 def _observe(fld, xs, ys, cum, s, z, look, tol, out):
-    """Fill out[0:2K] with the slopes and the chord deviations of the NL-lines to the K points ``look`` ahead.
+    """Fill out[0:2K] with the slopes and the signed chord deviations of the NL-lines to the K points ``look`` ahead.
 
     The NL-surface is sampled along the polyline every half grid spacing from s (heights ``field.height``);
-    a line's deviation is the largest |line - NL-surface| over the samples strictly inside it (the planner's
-    line check samples as densely; it also bisects between samples, which a feature need not).
+    a line's deviation is line - NL-surface at the sample strictly inside it where that is largest in magnitude
+    (> 0: the line floats, as over a concave stretch; < 0: it gouges, as over a convex one). The planner's line
+    check samples as densely and also bisects between samples, which a feature need not.
     """
     length = cum[-1]
     k_n = look.shape[0]
@@ -76,7 +77,9 @@ def _observe(fld, xs, ys, cum, s, z, look, tol, out):
             t = j * dh / d
             if t >= 1.0:
                 break
-            dev = max(dev, abs(zs[j] - (z + t * (z1 - z))))
+            e = (z + t * (z1 - z)) - zs[j]
+            if abs(e) > abs(dev):
+                dev = e
         out[k] = min(1.0, max(-1.0, (z1 - z) / d / SLOPE_SCALE))
         out[k_n + k] = math.tanh(dev / (DEV_SCALE_TOL * tol))
 
@@ -119,7 +122,7 @@ class FallLineTopEnv(StepActions, gym.Env):
     index    observation                                                              unit / scaling
     =======  =======================================================================  ==============================
     0..K-1   mean slope (z(d_k) - z0) / d_k of the NL-line to d_k                     / 2, clipped to [-1, 1]
-    K..2K-1  that NL-line's largest deviation from the NL-surface (samples h/2 apart)  tanh(dev / (2 tol)), [0, 1)
+    K..2K-1  its signed largest deviation line - NL-surface (samples h/2 apart)       tanh(dev / (2 tol))
     2K       the paper's first try ds (``rule_step``)                                 / lambda_max, clipped [0, 1]
     2K+1     its circle-fit radius R_f                                                log10(R / 1 mm) / 3, clipped
     2K+2     its feed inclination alpha_f                                             radians / (pi / 2)

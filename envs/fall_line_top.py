@@ -133,16 +133,20 @@ class FallLineTopEnv(StepActions, gym.Env):
 
     ## Rewards
 
-    Per step, with RMS_t the simulated interior RMS of H - S (mm) over the covered nodes after the beads laid
-    so far, T the motion model's time (s) of a run that ended at this step (0 otherwise):
+    Per step, with SSE_t the sum of (H - S)^2 (mm^2) over the covered interior nodes after the beads laid so
+    far (the simulator's deposit), N the interior's node count, T the motion model's time (s) of a run that
+    ended at this step (0 otherwise):
 
-        reward = -w_rms * 1000 * (RMS_t - RMS_{t-1})     (error: per um of RMS)
-                 - w_time * T                            (time: per s)
-                 - w_point                               (point: per NL-point, a G-code move)
+        reward = -w_rms * 1000 * (SSE_t - SSE_{t-1}) / (2 N rms_ref_mm)   (error: per um of RMS, linearised)
+                 - w_time * T                                          (time: per s)
+                 - w_point                                             (point: per NL-point, a G-code move)
 
-    ``info["reward_terms"]`` holds the three terms; the reward is their sum. The error terms telescope: an
-    episode's sum is exactly -w_rms * 1000 * RMS of the finished top (the simulator's interior RMS of these
-    beads, to the G-code's 3 decimals); the time terms add up to the runs' print time (travels between runs
+    and at the step that finishes the top the error term also carries the correction that makes the episode's
+    error terms add up to exactly -w_rms * 1000 * RMS of the finished top (the simulator's interior RMS of H -
+    S over the covered nodes, for these beads as written). The per-step term is what the step's bead adds to
+    the squared error (d RMS = d SSE / (2 N RMS) near RMS = ``rms_ref_mm``), so a step is charged for its own
+    bead; the correction is the difference between that linearisation and the true RMS. ``info["reward_terms"]``
+    holds the three terms; the reward is their sum. The time terms add up to the runs' print time (travels between runs
     excluded: the same lines are joined whatever the steps). So the return of a complete top is
     -(w_rms * RMS_um + w_time * T_s + w_point * n_points), and of two tops the one better in RMS and time has
     the higher return. ``info`` also carries ``rms_mm``, ``time_s`` (runs so far) and ``n_points``.
@@ -178,6 +182,7 @@ class FallLineTopEnv(StepActions, gym.Env):
     w_rms                1                      weight per um of interior RMS
     w_time               0.1                    weight per s of print time
     w_point              0                      weight per NL-point
+    rms_ref_mm           0.003                  the error term's linearisation point, mm
     ===================  =====================  ====================================================
 
     ## Version History
@@ -208,6 +213,7 @@ class FallLineTopEnv(StepActions, gym.Env):
         w_rms: float = 1.0,
         w_time: float = 0.1,
         w_point: float = 0.0,
+        rms_ref_mm: float = 0.003,
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ParameterError(f"render_mode must be None or one of {self.metadata['render_modes']}, "
@@ -246,6 +252,7 @@ class FallLineTopEnv(StepActions, gym.Env):
         self.w_rms = number("w_rms", w_rms, low=0.0)
         self.w_time = number("w_time", w_time, low=0.0)
         self.w_point = number("w_point", w_point, low=0.0)
+        self.rms_ref_mm = number("rms_ref_mm", rms_ref_mm, low=0.0, low_open=True)
         n_obs = 2 * self.lookahead_mm.size + _N_EXTRA
         self.observation_space = spaces.Box(-1.0, 1.0, shape=(n_obs,), dtype=np.float32)
         if self.continuous:
@@ -306,7 +313,9 @@ class FallLineTopEnv(StepActions, gym.Env):
         self.runs: list[tuple[np.ndarray, int, str]] = []
         self.walker = Walker(self._nls, self.params)
         self._line = -1
-        self._rms = 0.0
+        self._sse = 0.0
+        self._error_sum = 0.0
+        self._per_sse = self.w_rms * UM_PER_MM / (2.0 * max(int(self.printed.interior.sum()), 1) * self.rms_ref_mm)
         self._time_s = 0.0
         self._n_points = 0
         self._over = False
@@ -429,10 +438,13 @@ class FallLineTopEnv(StepActions, gym.Env):
         if cum[-1] - s1 <= LENGTH_EPS_MM:
             run_time += self._end_run()
             terminated = self._over = not self._next_line()
-        rms = self.printed.rms_mm
-        terms = {"error": -self.w_rms * UM_PER_MM * (rms - self._rms), "time": -self.w_time * run_time,
-                 "point": -self.w_point}
-        self._rms = rms
+        sse = self.printed.sse_mm2
+        error = -self._per_sse * (sse - self._sse)
+        if terminated:  # the episode's error terms add up to the finished top's RMS
+            error = -self.w_rms * UM_PER_MM * self.printed.rms_mm - self._error_sum
+        self._sse = sse
+        self._error_sum += error
+        terms = {"error": error, "time": -self.w_time * run_time, "point": -self.w_point}
         self._time_s += run_time
         reward = terms["error"] + terms["time"] + terms["point"]
         info = self._info()

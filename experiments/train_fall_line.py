@@ -6,9 +6,11 @@
 One run: hyperparameters and environment arguments from a YAML file (``--config``, default
 ``experiments/configs/fall_line_<algo>.yaml``): ``env_id``, ``env_kwargs`` (``FallLineTopEnv`` arguments,
 ``top_spec``, ``nozzle`` and ``limits`` as mappings of their fields) and a section named after the algorithm with
-the SB3 constructor arguments. Training runs on seeded tops (the env's seeds from ``--seed``), evaluation every
-``--eval-freq`` steps on ``--eval-episodes`` tops of another stream (seed + 10,000; EvalCallback, its best model
-kept as ``best_model.zip``). The folder gets, together once training has finished, ``model.zip``,
+the SB3 constructor arguments. Training runs on seeded tops (the env's seeds from ``--seed``); every
+``--eval-freq`` steps the policy plans ``--eval-episodes`` fixed validation tops (seeds ``VALIDATION_SEED`` on,
+the same for every run, never trained on, and not the evaluation's: ``envs.evaluate.DEFAULT_SEEDS``),
+deterministically, and the model with the best mean return so far is kept as ``best_model.zip`` (returns in
+``evaluations.npz``). The folder gets, together once training has finished, ``model.zip``,
 ``config.yaml`` (the resolved config, the arguments, the versions) and ``command.txt``. Torch runs on
 ``--torch-threads`` (1) threads; the machine is shared.
 
@@ -30,7 +32,6 @@ import os
 import shlex
 import sys
 import time
-import warnings
 
 import numpy as np
 import yaml
@@ -45,16 +46,55 @@ import gymnasium  # noqa: E402
 import stable_baselines3  # noqa: E402
 import torch  # noqa: E402
 from stable_baselines3 import DQN, PPO  # noqa: E402
-from stable_baselines3.common.callbacks import CallbackList, EvalCallback  # noqa: E402
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList  # noqa: E402
 from train_step_length import ProgressCallback, fresh_log_folder, load_config, make_env  # noqa: E402
 
 import envs  # noqa: E402  (registers the environments)
 from envs.evaluate import env_kwargs_from  # noqa: E402
+from envs.fall_line_top import FallLineTopEnv  # noqa: E402
+from envs.tops import random_top  # noqa: E402
 from nozzlepath.fileio import write_bytes_atomic, write_text_atomic  # noqa: E402
 
 ALGOS = {"ppo": PPO, "dqn": DQN}
 DEFAULT_ENV_ID = {"ppo": envs.FALL_LINE_IDS[0], "dqn": envs.FALL_LINE_IDS[0]}
-EVAL_SEED_OFFSET = 10_000
+VALIDATION_SEED = 500_000
+
+
+class ValidationCallback(BaseCallback):
+    """Every ``every`` steps: the deterministic policy's mean return on fixed validation tops; the best model kept."""
+
+    def __init__(self, surfaces, env_id: str, env_kwargs: dict, every: int, folder: str):
+        super().__init__()
+        continuous = env_id == envs.FALL_LINE_IDS[1]
+        self.envs = [FallLineTopEnv(surfaces=[z], continuous=continuous, **env_kwargs) for z in surfaces]
+        self.every, self.folder = every, folder
+        self.timesteps, self.results, self.best = [], [], -np.inf
+
+    def _on_step(self) -> bool:
+        if self.n_calls % self.every == 0:
+            self.evaluate()
+        return True
+
+    def evaluate(self) -> float:
+        returns = []
+        for env in self.envs:
+            obs, _ = env.reset(options={"surface_index": 0})
+            total = 0.0
+            while True:
+                obs, reward, terminated, truncated, _ = env.step(self.model.predict(obs, deterministic=True)[0])
+                total += reward
+                if terminated or truncated:
+                    break
+            returns.append(total)
+        self.timesteps.append(self.num_timesteps)
+        self.results.append(returns)
+        np.savez(os.path.join(self.folder, "evaluations.npz"), timesteps=np.array(self.timesteps),
+                 results=np.array(self.results))
+        mean = float(np.mean(returns))
+        if mean > self.best:
+            self.best = mean
+            self.model.save(os.path.join(self.folder, "best_model.zip"))
+        return mean
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -90,14 +130,14 @@ def train(cfg: dict, *, algo: str, n_timesteps: int, seed: int, log_folder: str,
     os.makedirs(log_folder, exist_ok=True)
     torch.set_num_threads(torch_threads)
     train_env = make_env(env_id, n_envs, seed, "dummy", env_kwargs)
-    eval_env = make_env(env_id, 1, seed + EVAL_SEED_OFFSET, "dummy", env_kwargs)
+    spec = FallLineTopEnv(**env_kwargs).top_spec
+    validation = [random_top(np.random.default_rng(VALIDATION_SEED + k), spec)[0] for k in range(eval_episodes)]
     model = ALGOS[algo](policy, train_env, seed=seed, verbose=0, **hyper)
-    evaluate = EvalCallback(eval_env, n_eval_episodes=eval_episodes, eval_freq=max(1, eval_freq // n_envs),
-                            log_path=log_folder, best_model_save_path=log_folder, deterministic=True, verbose=0)
+    evaluate = ValidationCallback(validation, env_id, env_kwargs, max(1, eval_freq // n_envs), log_folder)
     progress = ProgressCallback(bar=False, line_every=0 if quiet else max(1, n_timesteps // 10))
     resolved = {"algo": algo, "env_id": env_id, "env_kwargs": cfg.get("env_kwargs") or {},
                 algo: {"policy": policy, **hyper}, "n_timesteps": n_timesteps, "seed": seed, "n_envs": n_envs,
-                "eval_freq": eval_freq, "eval_episodes": eval_episodes,
+                "eval_freq": eval_freq, "eval_episodes": eval_episodes, "validation_seed": VALIDATION_SEED,
                 "versions": {"stable_baselines3": str(stable_baselines3.__version__), "torch": str(torch.__version__),
                              "gymnasium": str(gymnasium.__version__), "numpy": str(np.__version__)}}
     t0 = time.perf_counter()
@@ -111,8 +151,7 @@ def train(cfg: dict, *, algo: str, n_timesteps: int, seed: int, log_folder: str,
         write_bytes_atomic(os.path.join(log_folder, "model.zip"), buf.getvalue())
     finally:
         train_env.close()
-        eval_env.close()
-    returns = [float(np.mean(r)) for r in evaluate.evaluations_results] or [float("nan")]
+    returns = [float(np.mean(r)) for r in evaluate.results] or [float("nan")]
     return {"last_return": returns[-1], "best_return": max(returns), "train_s": resolved["train_s"]}
 
 
@@ -202,7 +241,6 @@ def main(argv=None) -> int:
     print(f"run folder: {folder}", flush=True)
     command = "python " + " ".join(shlex.quote(a) for a in ["experiments/train_fall_line.py", *sys.argv[1:]]) \
         if argv is None else "train_fall_line.main(" + repr(list(argv)) + ")"
-    warnings.filterwarnings("ignore", message="Training and eval env are not of the same type")
     out = train(cfg, algo=args.algo, n_timesteps=args.n_timesteps, seed=args.seed, log_folder=folder,
                 n_envs=args.n_envs, eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
                 torch_threads=args.torch_threads, quiet=args.quiet, command=command)

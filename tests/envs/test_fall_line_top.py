@@ -147,16 +147,23 @@ def test_reward_is_the_sum_of_its_terms_and_the_return_the_top_outcome(continuou
     env.reset(seed=2)
     total = {"error": 0.0, "time": 0.0, "point": 0.0}
     run_times = 0.0
+    interior = int(env.printed.interior.sum())
     while True:
+        sse = env.printed.sse_mm2
         _, reward, terminated, _, info = env.step(env.action_space.sample())
         terms = info["reward_terms"]
         assert reward == pytest.approx(sum(terms.values()), abs=1e-12)
+        # each step is charged for what its bead added to the squared error, linearised at rms_ref_mm
+        last_linear = -0.7 * 1000 * (env.printed.sse_mm2 - sse) / (2 * interior * env.rms_ref_mm)
+        if not terminated:
+            assert terms["error"] == pytest.approx(last_linear, rel=1e-9, abs=1e-15)
         run_times += info["run_time_s"]
         for k in total:
             total[k] += terms[k]
         if terminated:
             break
     assert total["error"] == pytest.approx(-0.7 * 1000 * info["rms_mm"], rel=1e-9)
+    assert terms["error"] != pytest.approx(last_linear, rel=1e-6)  # the finishing step carries the correction
     assert total["time"] == pytest.approx(-0.3 * info["time_s"], rel=1e-9) and run_times == info["time_s"]
     expected = sum(run_time_s(p, env.feed_mm_min, env._rate, env.limits) for p, _, _ in env.runs)
     assert info["time_s"] == pytest.approx(expected, rel=1e-12)

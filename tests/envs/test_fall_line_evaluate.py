@@ -163,3 +163,13 @@ def test_module_entry_point_refuses_a_missing_policy(tmp_path):
     r = subprocess.run([sys.executable, "-m", "envs.evaluate", "--policy", "nope.zip", "--json", "o.json"],
                        cwd=tmp_path, env=env, capture_output=True, text=True)
     assert r.returncode == 2 and "--policy nope.zip: no such file" in r.stderr and not (tmp_path / "o.json").exists()
+
+
+def test_the_committed_best_model_evaluates(tiny_surface, tmp_path):
+    """experiments/results/fall_line/best_model.zip runs in a clone: its config.yaml beside it, a tiny surface."""
+    pytest.importorskip("stable_baselines3")
+    model = os.path.join(REPO, "experiments", "results", "fall_line", "best_model.zip")
+    out = tmp_path / "eval.json"
+    assert evaluate.main(["--policy", model, "--surfaces", str(tiny_surface), "--json", str(out)]) == 0
+    learned = json.loads(out.read_text())["surfaces"][0]["policies"]["learned"]
+    assert learned["rms_mm"] > 0 and learned["steps"] > 0

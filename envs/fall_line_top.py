@@ -33,6 +33,7 @@ from nozzlepath.surface.zmap import ZMap
 from nozzlepath.tolerances import LENGTH_EPS_MM
 
 from .actions import StepActions, parse_fractions
+from .common import checked_nozzle, checked_render_mode, checked_surfaces, render_figure, rgb_frame
 from .outcome import PrintedTop, run_time_s
 from .tops import TopSpec, random_top
 
@@ -215,21 +216,12 @@ class FallLineTopEnv(StepActions, gym.Env):
         w_point: float = 0.0,
         rms_ref_mm: float = 0.003,
     ):
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ParameterError(f"render_mode must be None or one of {self.metadata['render_modes']}, "
-                                 f"got {render_mode!r}")
-        self.render_mode = render_mode
-        if surfaces is not None:
-            surfaces = tuple(surfaces)
-            if not surfaces or not all(isinstance(s, ZMap) for s in surfaces):
-                raise ParameterError("surfaces must be a non-empty sequence of nozzlepath.ZMap (None: seeded tops)")
-        self.surfaces = surfaces
+        self.render_mode = checked_render_mode(render_mode, self.metadata["render_modes"])
+        self.surfaces = checked_surfaces(surfaces, "seeded tops")
         self.top_spec = TopSpec() if top_spec is None else top_spec
         if not isinstance(self.top_spec, TopSpec):
             raise ParameterError(f"top_spec must be an envs.tops.TopSpec, got {type(top_spec).__name__}")
-        self.nozzle = Nozzle() if nozzle is None else nozzle
-        if not isinstance(self.nozzle, Nozzle):
-            raise ParameterError(f"nozzle must be a nozzlepath.Nozzle, got {type(nozzle).__name__}")
+        self.nozzle = checked_nozzle(nozzle)
         if self.nozzle.tip_diameter_mm > 0:
             raise ParameterError("nozzle must have a point tip (tip_diameter_mm 0): a flat face squeezes each bead "
                                  "by the ones laid after it, and the printed top would depend on the order")
@@ -490,11 +482,7 @@ class FallLineTopEnv(StepActions, gym.Env):
             return None
         if self._nls is None:
             raise NozzlePathError("nothing to render yet: call reset() before render()")
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-
-        fig = Figure(figsize=(8, 3.2), dpi=80)
-        canvas = FigureCanvasAgg(fig)
+        fig, canvas = render_figure()
         top, err = fig.subplots(1, 2)
         zm = self._nls.zmap
         x0, x1, y0, y1 = zm.extent_mm
@@ -508,5 +496,4 @@ class FallLineTopEnv(StepActions, gym.Env):
         err.imshow(e * UM_PER_MM, origin="lower", extent=(x0, x1, y0, y1), cmap="coolwarm", vmin=-30, vmax=30)
         err.set(title=f"H - S (um), RMS {UM_PER_MM * self.printed.rms_mm:.2f} um", xlabel="x (mm)")
         fig.tight_layout()
-        canvas.draw()
-        return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+        return rgb_frame(canvas)

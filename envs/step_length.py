@@ -20,6 +20,7 @@ from nozzlepath.paths.top.steps import MIN_STEP_CELLS, step_rule
 from nozzlepath.surface.zmap import ZMap
 
 from .actions import StepActions, parse_fractions
+from .common import checked_nozzle, checked_render_mode, checked_surfaces, render_figure, rgb_frame
 from .profile import (
     advance,
     greedy_end,
@@ -189,22 +190,13 @@ class StepLengthEnv(StepActions, gym.Env):
         w_excess: float = 0.5,
         excess_clip_tol: float = 10.0,
     ):
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            modes = self.metadata["render_modes"]
-            raise ParameterError(f"render_mode must be None or one of {modes}, got {render_mode!r}")
-        self.render_mode = render_mode
-        if surfaces is not None:
-            surfaces = tuple(surfaces)
-            if not surfaces or not all(isinstance(s, ZMap) for s in surfaces):
-                raise ParameterError("surfaces must be a non-empty sequence of nozzlepath.ZMap (None: random ones)")
-        self.surfaces = surfaces
+        self.render_mode = checked_render_mode(render_mode, self.metadata["render_modes"])
+        self.surfaces = checked_surfaces(surfaces, "random ones")
         self.surface_spec = SurfaceSpec() if surface_spec is None else surface_spec
         if not isinstance(self.surface_spec, SurfaceSpec):
             kind = type(surface_spec).__name__
             raise ParameterError(f"surface_spec must be an envs.surfaces.SurfaceSpec, got {kind}")
-        self.nozzle = Nozzle() if nozzle is None else nozzle
-        if not isinstance(self.nozzle, Nozzle):
-            raise ParameterError(f"nozzle must be a nozzlepath.Nozzle, got {type(nozzle).__name__}")
+        self.nozzle = checked_nozzle(nozzle)
         self.params = PlanParams(width_mm=width_mm, lambda_max_mm=lambda_max_mm, tol_mm=tol_mm, angle_deg=angle_deg)
         if not isinstance(continuous, (bool, np.bool_)):
             raise ParameterError(f"continuous must be True or False, got {continuous!r}")
@@ -435,11 +427,7 @@ class StepLengthEnv(StepActions, gym.Env):
             return None
         if self._nls is None:
             raise NozzlePathError("nothing to render yet: call reset() before render()")
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-
-        fig = Figure(figsize=(8, 3.2), dpi=80)
-        canvas = FigureCanvasAgg(fig)
+        fig, canvas = render_figure()
         top, side = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1.6]})
         zm = self._nls.zmap
         x0, x1, y0, y1 = zm.extent_mm
@@ -455,5 +443,4 @@ class StepLengthEnv(StepActions, gym.Env):
                  ylabel="z (mm)")
         side.legend(loc="best", fontsize=7)
         fig.tight_layout()
-        canvas.draw()
-        return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+        return rgb_frame(canvas)

@@ -20,6 +20,7 @@ if __name__ == "__main__":  # ``python -m optim.tune``: a Ctrl-C while the modul
     sys.exit(main())
 
 import argparse
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -433,8 +434,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="smallest pick spacing (default half the width)")
     g.add_argument("--lambda-cap", type=float, default=d.lambda_cap_mm, metavar="MM",
                    help=f"largest lambda_max to choose (default {d.lambda_cap_mm})")
-    g.add_argument("--feed", type=float, default=d.feed_mm_min, metavar="MM_MIN",
-                   help=f"print feed (default {d.feed_mm_min:g})")
+    g.add_argument("--feed", type=float, default=None, metavar="MM_MIN",
+                   help=f"print feed (default {d.feed_mm_min:g}; with --slice, slice's)")
     g.add_argument("--travel-feed", type=float, default=d.travel_feed_mm_min, metavar="MM_MIN",
                    help=f"travel feed (default {d.travel_feed_mm_min:g})")
     g.add_argument("--max-segments-per-s", type=float, default=d.max_segments_per_s, metavar="N",
@@ -467,7 +468,40 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--plan", metavar="OUT.gcode",
                    help="run the planner with the chosen values, write its G-code, check prediction and tolerances")
     o.add_argument("--quiet", action="store_true", help="no progress bars")
+    w = p.add_argument_group("whole part (--slice): the parameters of `nozzlepath slice` for a printer")
+    w.add_argument("--slice", action="store_true",
+                   help="choose the whole part's parameters (layer height, shells and their beads, the top's gap and "
+                        "tol, lambda_max) for --printer at the fastest predicted print time that meets the top "
+                        "target; slice, time and simulate the choice; exit 4 naming a missed target")
+    add_part_target_args(w)
+    w.add_argument("--printer", default=None, metavar="NAME|FILE.toml",
+                   help="printer profile for --slice (default generic-marlin)")
+    w.add_argument("--gcode", metavar="OUT.gcode", help="with --slice: write the verified choice's G-code")
     return p
+
+
+def add_part_target_args(group) -> None:
+    """--target-rms and --quality (the whole-part tuner's target), for ``optim.tune --slice`` and ``slice``."""
+    from .part_tune import QUALITY_RMS_MM
+
+    t = group.add_mutually_exclusive_group()
+    t.add_argument("--target-rms", type=float, metavar="MM",
+                   help="top interior RMS target of the whole-part tuner (mm)")
+    t.add_argument("--quality", choices=tuple(QUALITY_RMS_MM),
+                   help="top interior RMS target by name: " + ", ".join(f"{k} {v:g} mm"
+                                                                        for k, v in QUALITY_RMS_MM.items()))
+
+
+def part_target_rms_mm(args) -> float | None:
+    """The RMS target --target-rms or --quality gives (mm), None when neither; ParameterError naming the flag."""
+    from .part_tune import QUALITY_RMS_MM
+
+    if args.target_rms is not None:
+        try:
+            return TOLERANCE_MM.check("--target-rms", args.target_rms)
+        except ParameterError as exc:
+            raise ParameterError(str(exc)) from None
+    return QUALITY_RMS_MM[args.quality] if args.quality else None
 
 
 # TuneParams field (how its refusals start) -> the flag that sets it.
@@ -491,6 +525,7 @@ def params_from_args(args) -> TuneParams:
 
 
 def _params(args) -> TuneParams:
+    d = TuneParams()
     text = str(args.angle).strip().lower()
     if text == "auto":
         angle = None
@@ -502,15 +537,58 @@ def _params(args) -> TuneParams:
     return TuneParams(
         width_mm=args.width, tol_mm=args.tol, scallop_mm=args.scallop,
         scallop_percentile=args.scallop_percentile, min_spacing_mm=args.min_spacing,
-        lambda_cap_mm=args.lambda_cap, feed_mm_min=args.feed, travel_feed_mm_min=args.travel_feed,
+        lambda_cap_mm=args.lambda_cap,
+        feed_mm_min=d.feed_mm_min if args.feed is None else args.feed, travel_feed_mm_min=args.travel_feed,
         max_segments_per_s=args.max_segments_per_s, max_spacing_ratio=args.max_ratio, n_bands=args.bands,
         n_bins=args.bins, pass_weight=args.pass_weight, angle_deg=angle, angle_step_deg=args.angle_step,
         bead_height_mm=args.bead_height, clearance_mm=args.clearance, perimeters=not args.no_perimeters,
     )
 
 
+def run_part(args) -> int:
+    """``--slice``: tune the whole part for ``--printer``, verify, report; exit 0, 4 (a target missed) or raise."""
+    from nozzlepath.cli.common import EXIT_OK, nozzle_from_args, surface_from_args, surface_inputs
+    from nozzlepath.cli.paths import require_suffix
+    from nozzlepath.cli.printer_args import printer_from_args
+    from nozzlepath.cli.slice import DEFAULT_MACHINE
+    from nozzlepath.fileio import check_outputs, json_bytes, write_outputs
+
+    from .part_tune import PartTuneParams, tune_part, verify_part
+
+    if args.plan:
+        raise ParameterError("--plan and --slice: give one (--plan checks the top pass alone, --slice the part)")
+    printer = printer_from_args(args)
+    if printer is None:
+        raise ParameterError("--printer: --slice needs a printer (its motion limits time the part), got 'none'")
+    rms = part_target_rms_mm(args)
+    params = PartTuneParams() if rms is None else PartTuneParams(rms_mm=rms)
+    require_suffix(args.json, ".json", "--json")
+    require_suffix(args.gcode, ".gcode", "--gcode")
+    inputs = surface_inputs(args)
+    check_outputs(inputs, {"--json": args.json, "--gcode": args.gcode})
+    machine = DEFAULT_MACHINE if args.feed is None else dataclasses.replace(DEFAULT_MACHINE, feed_mm_min=args.feed)
+    zmap, nozzle = surface_from_args(args), nozzle_from_args(args)
+    result = tune_part(zmap, nozzle, printer, machine, params)
+    print(result.table())
+    check = verify_part(result, zmap, nozzle, printer, machine)
+    print(check.result.table())
+    print(check.table())
+    out = check.result.to_dict()
+    out.update(check.to_dict(), printer=printer.name)
+    write_outputs(inputs, {"--json": (args.json, json_bytes(out)) if args.json else None,
+                           "--gcode": (args.gcode, check.measured.gcode.encode("utf-8")) if args.gcode else None})
+    if check.missed():
+        print(f"python -m optim.tune: target not met: {'; '.join(check.missed())}", file=sys.stderr)
+        return EXIT_TOLERANCES_NOT_MET
+    return EXIT_OK
+
+
 def run(args) -> int:
     """The CLI's work: exit 0, or raise (``run_guarded`` maps errors to exit 2 and 3)."""
+    if args.slice:
+        return run_part(args)
+    if args.target_rms is not None or args.quality or args.gcode or args.printer:
+        raise ParameterError("--target-rms, --quality, --printer and --gcode need --slice")
     from nozzlepath.cli.common import (
         EXIT_OK,
         naming_flag,

@@ -179,11 +179,12 @@ def slice_part(zmap: ZMap, nozzle: Nozzle | None = None, params: SliceParams | N
         if _fall_line(params, j, n, along):
             # Streamlines at most w - h apart (the beads' flat tops overlap): that gap is the strip each fills.
             # A flat tip face prints them downhill, the way it leaves the design.
+            gap = params.top_gap_mm if j == n else None
             tp = plan_top(nls[j], dataclasses.replace(pp, pattern="fall-line", pick_schedule_mm=None,
                                                       tol_mm=params.top_tol_mm if j == n else params.tol_mm),
                           extrusion=ExtrusionParams(model="bead", bead_height_mm=stair.skin_mm),
-                          fall=FallLineParams(descend=face))
-            spacing[j] = lp.width_mm - stair.skin_mm
+                          fall=FallLineParams(descend=face, gap_max_mm=gap))
+            spacing[j] = lp.width_mm - stair.skin_mm if gap is None else gap
         else:
             tp = plan(nls[j], params=pp)
             spacing[j] = cap

@@ -196,6 +196,9 @@ class SliceParams:
         planar top layers where it cannot.
     z_hop_mm : float
         Travel height (> 0) above everything printed along a travel.
+    top_gap_mm : float or None
+        Largest gap between the fall-line top shell's neighbouring paths (> 0, at most the bead width; the smallest
+        is half of it); None: w - h of the skin bead, where the neighbours' flat tops just overlap.
     """
 
     stair: Staircase = field(default_factory=Staircase)
@@ -209,6 +212,7 @@ class SliceParams:
     allow_unprintable: bool = False
     require_conformal: bool = False
     z_hop_mm: float = 0.4
+    top_gap_mm: float | None = None
 
     def __post_init__(self):
         s = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
@@ -231,6 +235,8 @@ class SliceParams:
         s("z_hop_mm", CLEARANCE_MM.check("z_hop_mm", self.z_hop_mm))
         if not self.z_hop_mm > 0:
             raise ParameterError("z_hop_mm must be > 0, got 0")
+        if self.top_gap_mm is not None:
+            s("top_gap_mm", number("top_gap_mm", self.top_gap_mm, low=0.0, low_open=True, high=self.layers.width_mm))
         if self.layers.width_mm < self.stair.max_bead_mm:
             raise ParameterError(f"max_bead_height_mm and width_mm: the thickest bead ({self.stair.max_bead_mm:g}) "
                                  f"must not exceed the bead width ({self.layers.width_mm:g}): a bead cannot be taller "

@@ -22,7 +22,7 @@ from nozzlepath.deposit.bead import extrusion_spacing_mm
 from nozzlepath.errors import ParameterError
 from nozzlepath.gcode.printer import PrinterProfile
 from nozzlepath.limits import TOLERANCE_MM
-from nozzlepath.paths.part.slice_params import LayerPlan, SliceParams, Staircase
+from nozzlepath.paths.part.slice_params import QUALITY_RMS_MM, LayerPlan, SliceParams, Staircase
 from nozzlepath.paths.toolpath import MachineParams
 from nozzlepath.surface.zmap import ZMap
 
@@ -31,9 +31,6 @@ from .part_time import Measured, measure
 
 __all__ = ["CONSTRAINT_GROUPS", "QUALITY_RMS_MM", "PartTuneParams", "PartTuneResult", "tune_part", "verify_part"]
 
-#: ``--quality`` -> top interior RMS target (mm). ``normal`` is a third of PrusaSlicer 0.05 mm layers' on the shipped
-#: dome, wave and saddle (0.0138-0.0144 mm, experiments/results/compare_whole_part.md); ``fine`` about half of it.
-QUALITY_RMS_MM = {"draft": 0.010, "normal": 0.0045, "fine": 0.0025}
 #: Shares of the reference's RMS and p99 that do not shrink with the top tol: measured on the shipped dome at top
 #: tol 0.003 and 0.006 mm (3 shells: RMS 0.0024 and 0.0037 mm, p99 0.0028 and 0.0054 mm); the first solve's prior,
 #: recalibrated on the verified slice.

@@ -413,6 +413,7 @@ def tune(nls: NLSurface, params: TuneParams | None = None, *, progress: bool = F
 
 def build_parser() -> argparse.ArgumentParser:
     from nozzlepath.cli.common import add_nozzle_args, add_surface_args
+    from nozzlepath.cli.tuned import add_target_args
 
     d = TuneParams()
     p = argparse.ArgumentParser(
@@ -473,35 +474,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="choose the whole part's parameters (layer height, shells and their beads, the top's gap and "
                         "tol, lambda_max) for --printer at the fastest predicted print time that meets the top "
                         "target; slice, time and simulate the choice; exit 4 naming a missed target")
-    add_part_target_args(w)
+    add_target_args(w)
     w.add_argument("--printer", default=None, metavar="NAME|FILE.toml",
                    help="printer profile for --slice (default generic-marlin)")
     w.add_argument("--gcode", metavar="OUT.gcode", help="with --slice: write the verified choice's G-code")
     return p
 
 
-def add_part_target_args(group) -> None:
-    """--target-rms and --quality (the whole-part tuner's target), for ``optim.tune --slice`` and ``slice``."""
-    from .part_tune import QUALITY_RMS_MM
-
-    t = group.add_mutually_exclusive_group()
-    t.add_argument("--target-rms", type=float, metavar="MM",
-                   help="top interior RMS target of the whole-part tuner (mm)")
-    t.add_argument("--quality", choices=tuple(QUALITY_RMS_MM),
-                   help="top interior RMS target by name: " + ", ".join(f"{k} {v:g} mm"
-                                                                        for k, v in QUALITY_RMS_MM.items()))
-
-
-def part_target_rms_mm(args) -> float | None:
-    """The RMS target --target-rms or --quality gives (mm), None when neither; ParameterError naming the flag."""
-    from .part_tune import QUALITY_RMS_MM
-
-    if args.target_rms is not None:
-        try:
-            return TOLERANCE_MM.check("--target-rms", args.target_rms)
-        except ParameterError as exc:
-            raise ParameterError(str(exc)) from None
-    return QUALITY_RMS_MM[args.quality] if args.quality else None
 
 
 # TuneParams field (how its refusals start) -> the flag that sets it.
@@ -551,6 +530,7 @@ def run_part(args) -> int:
     from nozzlepath.cli.paths import require_suffix
     from nozzlepath.cli.printer_args import printer_from_args
     from nozzlepath.cli.slice import DEFAULT_MACHINE
+    from nozzlepath.cli.tuned import target_rms_mm
     from nozzlepath.fileio import check_outputs, json_bytes, write_outputs
 
     from .part_tune import PartTuneParams, tune_part, verify_part
@@ -560,7 +540,7 @@ def run_part(args) -> int:
     printer = printer_from_args(args)
     if printer is None:
         raise ParameterError("--printer: --slice needs a printer (its motion limits time the part), got 'none'")
-    rms = part_target_rms_mm(args)
+    rms = target_rms_mm(args)
     params = PartTuneParams() if rms is None else PartTuneParams(rms_mm=rms)
     require_suffix(args.json, ".json", "--json")
     require_suffix(args.gcode, ".gcode", "--gcode")

@@ -32,6 +32,7 @@ from .printer_args import (
     printer_inputs,
     travel_report,
 )
+from .tuned import add_target_args, tuned_slice_params
 
 _S, _L, _P = Staircase(), LayerPlan(), SliceParams()
 #: A whole part prints at PrusaSlicer's perimeter speed (45 mm/s) unless --feed says otherwise, and retracts only
@@ -112,6 +113,7 @@ def add_parser(sub):
                         f"(default {_M.retract_min_travel_mm:g})")
     m.add_argument("--relative-e", action="store_true", help="relative E (M83) instead of absolute (M82)")
     add_feed_args(m, _M)
+    add_target_args(s)
     add_printer_args(p)
     add_report_args(p, json_help="write the slice report as JSON (keys in the README)",
                     plot_help="plot a cross-section of the part and the top shell's paths")
@@ -126,7 +128,7 @@ _FLAGS = {"first_layer_height_mm": "--first-layer-height", "layer_height_mm": "-
           "support_layers": "--support-layers", "lambda_max_mm": "--lambda-max", "top_tol_mm": "--top-tol",
           "tol_mm": "--tol", "reach_tol_mm": "--reach-tol", "skin_angle_deg": "--skin-angle", "z_hop_mm": "--z-hop",
           "feed_mm_min": "--feed", "travel_feed_mm_min": "--travel-feed", "retract_mm": "--retract",
-          "retract_min_travel_mm": "--retract-min-travel", "offset_mm": "--offset",
+          "retract_min_travel_mm": "--retract-min-travel", "offset_mm": "--offset", "rms_mm": "--target-rms",
           "z_offset_mm": "--z-offset", "layer heights": "--layer-height/--first-layer-height",
           "skin_height_mm and min_bead_height_mm": "--skin-height/--min-bead-height",
           "skin_height_mm and max_bead_height_mm": "--skin-height/--max-bead-height",
@@ -253,8 +255,11 @@ def run(args) -> int:
     inputs = dict(surface_inputs(args), **printer_inputs(args))
     outputs = {"-o/--output": args.output, "--json": args.json, "--plot": args.plot}
     check_outputs(inputs, outputs)
+    params, tuned = tuned_slice_params(args, printer, params, machine)
     sliced = slice_from_args(args, printer, params, machine)
     report = sliced.report
+    if tuned is not None:
+        report["tuned"] = tuned
     figure = None
     if args.plot:
         from ..plot.slice import plot_slice

@@ -204,3 +204,33 @@ def test_cli_tunes_verifies_and_reports(tmp_path):
     assert "predicted" in rep and "measured" in rep and g.stat().st_size > 0
     assert rep["measured"]["top_rms_mm"] > 0 and np.isfinite(rep["measured"]["print_time_s"])
     assert "verified" in r.stdout
+
+
+def _slice(*args):
+    return subprocess.run([sys.executable, "-m", "nozzlepath", "slice", "tests/data/bump.npy", *args],
+                          capture_output=True, text=True)
+
+
+def test_slice_with_a_target_slices_the_tuners_choice(tmp_path):
+    g, out = tmp_path / "b.gcode", tmp_path / "b.json"
+    r = _slice("-o", str(g), "--json", str(out), "--printer", "ender3", "--quality", "draft", "--quiet")
+    assert r.returncode == 0, r.stderr
+    rep = json.loads(out.read_text())
+    choice = rep["tuned"]["choice"]
+    assert rep["shells"] == choice["skin_layers"]
+    assert rep["layer_tops_mm"][1] - rep["layer_tops_mm"][0] == pytest.approx(
+        (rep["layers"] - 1) * choice["layer_height_mm"], abs=1e-6)
+    assert rep["tuned"]["measured"]["top_rms_mm"] == pytest.approx(rep["self_check"]["top_interior"]["rms_mm"],
+                                                                   rel=1e-9)
+
+
+@pytest.mark.parametrize("args, text", [
+    (["--printer", "none", "--target-rms", "0.004"], "--printer"),
+    (["--printer", "ender3", "--target-rms", "0"], "--target-rms"),
+    (["--printer", "ender3", "--target-rms", "0.004", "--quality", "fine"], "--quality"),
+])
+def test_slice_target_bad_input(tmp_path, args, text):
+    g = tmp_path / "b.gcode"
+    r = _slice("-o", str(g), *args)
+    assert r.returncode == 2 and text in r.stderr, r.stderr
+    assert not g.exists()

@@ -162,6 +162,11 @@ class LayerPlan:
         s("support_layers", number("support_layers", self.support_layers, low=0, high=10_000, integer=True))
 
 
+#: ``--quality`` -> top interior RMS target (mm) of the whole-part tuner (``optim.part_tune``): ``normal`` is a third of
+#: PrusaSlicer 0.05 mm layers' on the shipped dome, wave and saddle (0.0138-0.0144 mm,
+#: experiments/results/compare_whole_part.md), ``fine`` about half of that.
+QUALITY_RMS_MM = {"draft": 0.010, "normal": 0.0045, "fine": 0.0025}
+
 #: Patterns of the top shell: the planner's XY-parallel raster, or fall-line paths
 #: (:mod:`nozzlepath.paths.top.fall_line`).
 TOP_PATTERNS = ("fall-line", "raster")

@@ -55,16 +55,16 @@ class Measured:
     report: dict
 
 
-def time_shares(text: str, printer: PrinterProfile, n_layers: int, n_shells: int) -> TimeShares:
-    """Split the motion model's time of ``text`` (written for ``printer``) into :class:`TimeShares`."""
+def time_shares(text: str, printer: PrinterProfile, n_shells: int) -> TimeShares:
+    """Split the motion model's time of ``text`` (written for ``printer``) into :class:`TimeShares`: the last
+    ``n_shells`` ``;LAYER_CHANGE`` blocks are the shells, the ones before them the planar layers."""
     from nozzlepath.gcode.motion import estimate_gcode
     from nozzlepath.gcode.read import parse_gcode
 
     est = estimate_gcode(text, printer.limits, source="the tuned slice")
     moves = parse_gcode(text, source="the tuned slice")
     changes = np.array([k for k, raw in enumerate(text.splitlines(), start=1) if raw.startswith(";LAYER_CHANGE")])
-    if changes.size != n_layers + n_shells:
-        raise ValueError(f"expected {n_layers + n_shells} layer changes in the G-code, found {changes.size}")
+    n_layers = changes.size - n_shells
     block = np.searchsorted(changes, est.line, side="right") - 1  # -1: the start code
     t = est.move_time_s
     end = changes.size
@@ -103,7 +103,7 @@ def measure(zmap: ZMap, nozzle: Nozzle, params: SliceParams, machine: MachinePar
     part = slice_part(zmap, nozzle, params)
     m = machine_for(printer, machine, part)
     rendered = render_gcode(part, m, printer)
-    shares = time_shares(rendered.text, printer, part.n_layers, part.n_shells)
+    shares = time_shares(rendered.text, printer, part.n_shells)
     sim = simulate(parse_gcode(rendered.text, source="the tuned slice"), zmap,
                    SimulationParams(offset_mm=m.offset_mm, z_offset_mm=m.z_offset_mm,
                                     bead_width_mm=params.layers.width_mm), nozzle=nozzle)

@@ -3,9 +3,11 @@
 :func:`tune_part` slices the part once at ``slice``'s defaults (the reference, :func:`optim.part_time.measure`),
 calibrates :mod:`optim.part_model` on it (time shares, top RMS and p99), solves the GP for every shell count in
 ``shells`` with the one compiled problem and takes the fastest. :func:`verify_part` slices, times and simulates
-that choice; where the measured top misses a target, the error model's floor for that kind of top (one shell on
-the body's stair steps, or two and more) is refitted to what was measured (:func:`_data`) and the GP re-solved
-(:data:`RECALIBRATIONS`), and the last choice is what the report gives.
+that choice; where the measured top misses a target or its RMS is more than :data:`PREDICTION_TOLERANCE` off the
+prediction, the error model of that kind of top (one shell on the body's stair steps, or two and more) is refitted
+to this part's measured slices (:func:`fit_error`: the line through the reference and the verified slice, later
+the last two verified) and the GP re-solved (:data:`RECALIBRATIONS`); the report gives the last verified choice
+that met the targets (its prediction the best informed; else the last one).
 """
 
 from __future__ import annotations
@@ -38,8 +40,13 @@ RMS_FLOOR_SHARE, P99_FLOOR_SHARE = 0.46, 0.05
 #: The p99 of a single shell laid straight on the body's stair steps against two or more (same dome, 0.25 mm
 #: layers, top tol 0.005: 0.0079 against 0.0045 mm; RMS 0.0034 against 0.0032).
 ONE_SHELL_P99_FACTOR, ONE_SHELL_RMS_FACTOR = 1.75, 1.05
-#: Re-solves after a verified slice misses a target.
+#: Re-solves after a verified slice misses a target or its predicted RMS.
 RECALIBRATIONS = 3
+#: A verified slice whose top RMS is further than this share from the prediction refits the error model (the
+#: issue's bound on the prediction).
+PREDICTION_TOLERANCE = 0.10
+#: Two slices' top tols closer than this share of the larger one do not fix a slope: the prior's is kept.
+MIN_TOL_SPREAD = 0.2
 #: The hotend's volumetric flow when the printer profile gives none (mm^3/s): E3D's figure for a V6 with PLA.
 DEFAULT_FLOW_MM3_S = 11.0
 #: Curvature (1/mm) of the design taken at this percentile of its nodes (a crease's single row is left out).
@@ -169,28 +176,44 @@ def choice_params(base: SliceParams, sol: PartSolution) -> SliceParams:
                                lambda_max_mm=sol.lambda_max_mm)
 
 
+def fit_error(prior: tuple, points: list) -> tuple[float, float]:
+    """(floor, slope) of ``error = floor + slope * tol`` through this part's two latest slices.
+
+    ``prior`` is (floor, slope) of the first solve; ``points`` the (top tol, measured error) of the slices of one
+    kind of top, oldest first (the reference slice first). With one point the prior stands; with two or more the
+    line runs through the last two (slope >= 0), or, where their tols are closer than :data:`MIN_TOL_SPREAD`, with
+    the prior's slope through the last one. A line that would cross zero above tol 0 goes through the origin.
+
+    >>> fit_error((0.001, 0.5), [(0.003, 0.0024), (0.008, 0.0034)])
+    (0.0018, 0.2)
+    """
+    floor, slope = prior
+    if len(points) < 2:
+        return floor, slope
+    (t1, m1), (t2, m2) = points[-2], points[-1]
+    if abs(t1 - t2) >= MIN_TOL_SPREAD * max(t1, t2):
+        slope = max(0.0, (m2 - m1) / (t2 - t1))
+    floor = m2 - slope * t2
+    if floor < 0.0:
+        floor, slope = 0.0, m2 / t2
+    return round(floor, 12), round(slope, 12)
+
+
 def _data(cal: Calibration, p: PartTuneParams, machine: MachineParams, inner: int, seen=None) -> PartData:
     """The GP's numbers for ``inner`` inner shells. ``seen``: {one shell (bool): [(top tol, RMS, p99), ...]} measured
-    on verified slices of that kind of top: one raises the prior's floors by the measured excess, two or more set
-    the line through the last two (slope >= 0)."""
+    on verified slices of that kind of top; with any, the error model is :func:`fit_error` through the reference
+    slice (for one shell scaled by the one-shell factors) and those."""
     ref, sp = cal.measured, cal.params
     w, h_s = sp.layers.width_mm, sp.stair.skin_mm
     inner_ref = float(np.mean(ref.shares.inner_s)) if ref.shares.inner_s else 0.0
     one = inner == 0
     t_ref = sp.top_tol_mm
+    obs = (seen or {}).get(one, [])
     fits = []
     for k, (share, factor) in enumerate(((RMS_FLOOR_SHARE, ONE_SHELL_RMS_FACTOR),
                                          (P99_FLOOR_SHARE, ONE_SHELL_P99_FACTOR))):
         e = (ref.rms_mm, ref.p99_mm)[k] * (factor if one else 1.0)
-        floor, slope = share * e, (1.0 - share) * e / t_ref
-        obs = (seen or {}).get(one, [])
-        if len(obs) == 1:
-            t, m = obs[0][0], obs[0][1 + k]
-            floor += max(0.0, m - (floor + slope * t))
-        elif len(obs) >= 2:
-            (t1, *m1), (t2, *m2) = obs[-2], obs[-1]
-            slope = max(0.0, (m1[k] - m2[k]) / (t1 - t2)) if abs(t1 - t2) > 1e-12 else slope
-            floor = max(m2[k] - slope * t2, 0.0)
+        floor, slope = fit_error((share * e, (1.0 - share) * e / t_ref), [(t_ref, e)] + [(o[0], o[1 + k]) for o in obs])
         fits.append((floor, max(slope, 1e-6)))
     (rms_floor, k_rms), (p99_floor, k_p99) = fits
     return PartData(
@@ -257,11 +280,13 @@ def tune_part(zmap: ZMap, nozzle: Nozzle, printer: PrinterProfile, machine: Mach
 
 @dataclass(frozen=True)
 class PartVerification:
-    """The tuner's last choice measured: predicted beside measured, and the targets met or missed."""
+    """The tuner's reported choice measured: predicted beside measured, the targets met or missed, and every
+    verified round (``history``: one dict per slice, first solve first)."""
 
     result: PartTuneResult
     measured: Measured
     rounds: int
+    history: tuple = ()
 
     def errors(self) -> dict:
         sol, m = self.result.solution, self.measured
@@ -269,13 +294,7 @@ class PartVerification:
                 "top_rms": abs(sol.rms_mm - m.rms_mm) / m.rms_mm if m.rms_mm > 0 else float("inf")}
 
     def missed(self) -> list[str]:
-        p, m = self.result.params, self.measured
-        out = []
-        if m.rms_mm > p.rms_mm:
-            out.append(f"top interior RMS {m.rms_mm:.4f} mm over the target {p.rms_mm:g} mm")
-        if m.p99_mm > p.p99_mm:
-            out.append(f"top interior p99 {m.p99_mm:.4f} mm over the bound {p.p99_mm:g} mm")
-        return out
+        return missed_targets(self.result.params, self.measured)
 
     def to_dict(self) -> dict:
         m, err = self.measured, self.errors()
@@ -283,7 +302,8 @@ class PartVerification:
                              "uncovered_share": m.uncovered_share, "runs": m.runs, "z_travel_mm": m.z_travel_mm,
                              "shares_s": dataclasses.asdict(m.shares), "features": m.report["features"]},
                 "prediction_error": err, "prediction_within_10_percent": all(e <= 0.10 for e in err.values()),
-                "recalibrations": self.rounds, "targets_met": not self.missed(), "missed": self.missed()}
+                "recalibrations": self.rounds, "targets_met": not self.missed(), "missed": self.missed(),
+                "rounds": [dict(r) for r in self.history]}
 
     def table(self) -> str:
         sol, m, err = self.result.solution, self.measured, self.errors()
@@ -299,23 +319,46 @@ class PartVerification:
         ])
 
 
+def missed_targets(params: PartTuneParams, m: Measured) -> list[str]:
+    """The targets of ``params`` that the measured slice ``m`` misses, each as a sentence (empty: all met)."""
+    out = []
+    if m.rms_mm > params.rms_mm:
+        out.append(f"top interior RMS {m.rms_mm:.4f} mm over the target {params.rms_mm:g} mm")
+    if m.p99_mm > params.p99_mm:
+        out.append(f"top interior p99 {m.p99_mm:.4f} mm over the bound {params.p99_mm:g} mm")
+    return out
+
+
+def _round(sol: PartSolution, m: Measured) -> dict:
+    return {"skin_layers": sol.inner_shells + 1, "top_tol_mm": sol.top_tol_mm, "predicted_time_s": sol.time_s,
+            "measured_time_s": m.time_s, "predicted_rms_mm": sol.rms_mm, "measured_rms_mm": m.rms_mm,
+            "predicted_p99_mm": sol.p99_mm, "measured_p99_mm": m.p99_mm}
+
+
 def verify_part(result: PartTuneResult, zmap: ZMap, nozzle: Nozzle, printer: PrinterProfile,
                 machine: MachineParams, *, model: PartModel | None = None) -> PartVerification:
-    """Slice, time and simulate ``result``'s choice; recalibrate and re-solve where it misses a target."""
+    """Slice, time and simulate ``result``'s choice; refit the error model and re-solve where it misses a target
+    or its predicted RMS (:data:`PREDICTION_TOLERANCE`), up to :data:`RECALIBRATIONS` times; the last verified
+    choice that met the targets (else the last) is the one returned."""
     model = model or PartModel()
-    measured = measure(zmap, nozzle, result.slice_params, machine, printer)
-    rounds = 0
+    tried = [(result, measure(zmap, nozzle, result.slice_params, machine, printer))]
     seen = {}
-    while rounds < RECALIBRATIONS and (measured.rms_mm > result.params.rms_mm
-                                       or measured.p99_mm > result.params.p99_mm):
+    while len(tried) <= RECALIBRATIONS:
+        result, measured = tried[-1]
         sol = result.solution
+        off = abs(sol.rms_mm - measured.rms_mm) > PREDICTION_TOLERANCE * measured.rms_mm
+        if not (off or missed_targets(result.params, measured)):
+            break
         seen.setdefault(sol.inner_shells == 0, []).append((sol.top_tol_mm, measured.rms_mm, measured.p99_mm))
         t0 = time.perf_counter()
-        sol, data, candidates, solve_s = solve_all(model, result.calibration, result.params, machine, seen)
-        base = result.slice_params
-        result = dataclasses.replace(result, solution=sol, data=data, candidates=candidates,
-                                     slice_params=choice_params(base, sol), solve_time_s=result.solve_time_s + solve_s,
+        new, data, candidates, solve_s = solve_all(model, result.calibration, result.params, machine, seen)
+        result = dataclasses.replace(result, solution=new, data=data, candidates=candidates,
+                                     slice_params=choice_params(result.slice_params, new),
+                                     solve_time_s=result.solve_time_s + solve_s,
                                      wall_time_s=result.wall_time_s + time.perf_counter() - t0)
-        measured = measure(zmap, nozzle, result.slice_params, machine, printer)
-        rounds += 1
-    return PartVerification(result, measured, rounds)
+        if result.slice_params == tried[-1][0].slice_params:
+            break
+        tried.append((result, measure(zmap, nozzle, result.slice_params, machine, printer)))
+    met = [rm for rm in tried if not missed_targets(rm[0].params, rm[1])]
+    result, measured = (met or tried)[-1]
+    return PartVerification(result, measured, len(tried) - 1, tuple(_round(r.solution, m) for r, m in tried))

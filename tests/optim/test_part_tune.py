@@ -234,3 +234,73 @@ def test_slice_target_bad_input(tmp_path, args, text):
     r = _slice("-o", str(g), *args)
     assert r.returncode == 2 and text in r.stderr, r.stderr
     assert not g.exists()
+
+
+def test_fit_error_runs_through_the_last_two_slices():
+    import doctest
+
+    from optim import part_tune
+    from optim.part_tune import fit_error
+
+    assert doctest.testmod(part_tune, optionflags=doctest.ELLIPSIS).failed == 0
+    prior = (0.001, 0.5)
+    assert fit_error(prior, []) == prior and fit_error(prior, [(0.003, 0.9)]) == prior
+    floor, slope = fit_error(prior, [(0.001, 0.5), (0.003, 0.0024), (0.008, 0.0034)])
+    for t, m in ((0.003, 0.0024), (0.008, 0.0034)):
+        assert floor + slope * t == pytest.approx(m, rel=1e-9)
+    # tols too close for a slope: the prior's slope through the last slice
+    floor, slope = fit_error(prior, [(0.005, 0.004), (0.0055, 0.0045)])
+    assert slope == 0.5 and floor == pytest.approx(0.0045 - 0.5 * 0.0055)
+    # an error falling with the tol: slope 0, the last slice's error
+    assert fit_error(prior, [(0.003, 0.004), (0.008, 0.003)]) == (0.003, 0.0)
+    # a line that would cross zero: through the origin and the last slice
+    floor, slope = fit_error(prior, [(0.002, 0.0001), (0.004, 0.004)])
+    assert floor == 0.0 and slope == pytest.approx(1.0)
+
+
+def _synthetic_part(monkeypatch, law):
+    """A tuner result calibrated on a synthetic reference, and ``measure`` replaced by ``law`` (top tol ->
+    (RMS, p99)) with the model's own time: the verification loop alone."""
+    from nozzlepath.cli.slice import DEFAULT_MACHINE
+    from nozzlepath.gcode.printer import builtin_printer
+    from nozzlepath.paths.part.slice_params import SliceParams
+    from optim import part_tune
+    from optim.part_time import Measured, TimeShares
+
+    def fake(zmap, nozzle, params, machine, printer):
+        rms, p99 = law(params.top_tol_mm)
+        s = params.stair
+        shares = TimeShares(300.0 * 0.2 / s.layer_mm, 900.0, (80.0,) * (s.skin_layers - 1),
+                            160.0 * 0.35 / (params.top_gap_mm or 0.35))
+        return Measured(shares.total_s, shares, rms, p99, 0.0, 1, 0.0, "", {"features": {}})
+
+    monkeypatch.setattr(part_tune, "measure", fake)
+    base = SliceParams()
+    cal = part_tune.Calibration(base, fake(None, None, base, None, None), 0.05)
+    printer = builtin_printer("ender3")
+    result = part_tune.tune_part(None, None, printer, DEFAULT_MACHINE, part_tune.PartTuneParams(rms_mm=0.0045),
+                                 base=base, calibration=cal)
+    return part_tune.verify_part(result, None, None, printer, DEFAULT_MACHINE)
+
+
+def test_verify_refits_a_conservative_prediction_per_part(monkeypatch):
+    # this part's error grows half as fast with the tol as the dome's prior says: the first choice meets the
+    # target with room, 10 % or more off its prediction; the refit through this part's slices takes the room
+    check = _synthetic_part(monkeypatch, lambda t: (0.0012 + 0.2 * t, 0.002 + 0.4 * t))
+    first, last = check.history[0], check.history[-1]
+    assert abs(first["predicted_rms_mm"] - first["measured_rms_mm"]) > 0.1 * first["measured_rms_mm"]
+    assert check.rounds >= 1 and not check.missed()
+    assert check.errors()["top_rms"] <= 0.10
+    assert last["top_tol_mm"] > first["top_tol_mm"]
+    assert check.result.solution.top_tol_mm == last["top_tol_mm"]
+
+
+def test_verify_reports_the_last_choice_that_met_the_targets(monkeypatch):
+    # an error that jumps past the target above tol 0.008: the refit overshoots into it, and the reported choice is
+    # the last verified slice that met the target, not that miss
+    check = _synthetic_part(monkeypatch, lambda t: (0.0012 + 0.2 * t if t < 0.008 else 0.01, 0.004))
+    assert len(check.history) == check.rounds + 1 >= 2
+    assert check.history[-1]["measured_rms_mm"] == 0.01 or check.history[1]["measured_rms_mm"] == 0.01
+    assert not check.missed() and check.measured.rms_mm <= 0.0045
+    met = [r for r in check.history if r["measured_rms_mm"] <= 0.0045]
+    assert check.result.solution.top_tol_mm == met[-1]["top_tol_mm"]

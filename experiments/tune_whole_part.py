@@ -10,10 +10,12 @@ tile of :func:`envs.surfaces.random_surface` (``--seed``; bumps, waves and ridge
 central ``--crop-mm`` square of the surface (default 20 mm, a quarter of the shipped parts' area: one slice, G-code,
 time and simulation takes about 7 s instead of 24 s on this machine's two shared cores, so that a grid fits).
 
-For each part and printer (``--printers``, the printer's motion limits and z-hop; the point tip, ``slice``'s
-default), every setting is measured the same way (:func:`optim.part_time.measure`: ``slice_part`` -> the G-code
-writer with the printer's start and end code -> :func:`nozzlepath.gcode.motion.estimate_gcode` for the time and
-:func:`nozzlepath.sim.simulate.simulate` for the top interior RMS and p99):
+For each part and printer (``--printers``: the printer's motion limits, z-hop, feeds per feature within its
+speed and hotend flow limits and its flow for the tuner, as ``slice --printer P`` without ``--feed``; the point
+tip, ``slice``'s default), every setting is measured the same way (:func:`optim.part_time.measure`:
+``slice_part`` -> the G-code writer with the printer's start and end code ->
+:func:`nozzlepath.gcode.motion.estimate_gcode` for the time and :func:`nozzlepath.sim.simulate.simulate` for the
+top interior RMS and p99):
 
 * tuner: :func:`optim.part_tune.tune_part` (one reference slice at ``slice``'s defaults, the GP) and
   :func:`optim.part_tune.verify_part` (the choice sliced and measured; refits and re-solves where it misses the
@@ -56,6 +58,7 @@ from scipy.stats import qmc  # noqa: E402
 
 import nozzlepath  # noqa: E402
 from envs.surfaces import SurfaceSpec, random_surface  # noqa: E402
+from nozzlepath.cli.printer_args import profile_feeds  # noqa: E402
 from nozzlepath.cli.slice import DEFAULT_MACHINE  # noqa: E402
 from nozzlepath.cspace.nozzle import Nozzle  # noqa: E402
 from nozzlepath.errors import NozzlePathError  # noqa: E402
@@ -112,10 +115,10 @@ def setting(sp: SliceParams) -> dict:
             "lambda_max_mm": sp.lambda_max_mm}
 
 
-def run_tuner(zmap, nozzle, printer, base, tune) -> dict:
+def run_tuner(zmap, nozzle, printer, machine, base, tune) -> dict:
     t0 = time.perf_counter()
-    result = tune_part(zmap, nozzle, printer, DEFAULT_MACHINE, tune, base=base)
-    check = verify_part(result, zmap, nozzle, printer, DEFAULT_MACHINE)
+    result = tune_part(zmap, nozzle, printer, machine, tune, base=base)
+    check = verify_part(result, zmap, nozzle, printer, machine)
     wall = time.perf_counter() - t0
     sol, m, ref = check.result.solution, check.measured, result.calibration.measured
     first = check.history[0]
@@ -126,14 +129,14 @@ def run_tuner(zmap, nozzle, printer, base, tune) -> dict:
             "defaults": {"time_s": ref.time_s, "rms_mm": ref.rms_mm, "p99_mm": ref.p99_mm}}
 
 
-def run_grid(zmap, nozzle, printer, base, tune, points) -> tuple[list, float]:
+def run_grid(zmap, nozzle, printer, machine, base, tune, points) -> tuple[list, float]:
     rows, wall = [], 0.0
     for u in points:
         sp = grid_params(base, tune, u)
         t0 = time.perf_counter()
         row = {"setting": setting(sp)}
         try:
-            m = measure(zmap, nozzle, sp, DEFAULT_MACHINE, printer)
+            m = measure(zmap, nozzle, sp, machine, printer)
         except NozzlePathError as exc:
             row.update(error=f"{type(exc).__name__}: {exc}", feasible=False)
         else:
@@ -145,17 +148,19 @@ def run_grid(zmap, nozzle, printer, base, tune, points) -> tuple[list, float]:
     return rows, wall
 
 
-def compare(name, zmap, printer_name, tune, points, log) -> dict:
+def compare(name, zmap, printer_name, rms_mm, points, log) -> dict:
     printer = builtin_printer(printer_name)
     base = SliceParams(z_hop_mm=printer.z_hop_mm)
+    machine = profile_feeds(DEFAULT_MACHINE, printer, base)  # measure re-derives them for each setting's beads
+    tune = PartTuneParams.for_printer(printer, rms_mm)
     nozzle = Nozzle()
     row = {"part": name, "printer": printer_name, "shape": list(zmap.shape)}
     try:
-        row["tuner"] = run_tuner(zmap, nozzle, printer, base, tune)
+        row["tuner"] = run_tuner(zmap, nozzle, printer, machine, base, tune)
     except NozzlePathError as exc:
         row["tuner"] = {"error": f"{type(exc).__name__}: {exc}"}
     log(f"{name} {printer_name} tuner: {json.dumps({k: v for k, v in row['tuner'].items() if k != 'rounds'})}")
-    row["grid"], row["grid_wall_s"] = run_grid(zmap, nozzle, printer, base, tune, points)
+    row["grid"], row["grid_wall_s"] = run_grid(zmap, nozzle, printer, machine, base, tune, points)
     feasible = [g for g in row["grid"] if g["feasible"]]
     row["grid_best"] = min(feasible, key=lambda g: g["time_s"]) if feasible else None
     t = row["tuner"]
@@ -179,8 +184,8 @@ def pct(a, b) -> str:
 def markdown(rows, meta) -> str:
     out = ["# The whole-part tuner against a Latin-hypercube grid", "",
            f"`{meta['command']}`", "",
-           f"Central {meta['crop_mm']:g} mm square of each part at 0.1 mm, point tip, `slice`'s feeds "
-           f"({DEFAULT_MACHINE.feed_mm_min:g} mm/min); target top interior RMS {meta['rms_mm']:g} mm "
+           f"Central {meta['crop_mm']:g} mm square of each part at 0.1 mm, point tip, the profile's feeds per "
+           "feature (as `slice --printer P` prints without `--feed`); target top interior RMS {meta['rms_mm']:g} mm "
            f"(`--quality {meta['quality']}`), p99 {2.5 * meta['rms_mm']:g} mm; {meta['points']} grid points per "
            "part and printer (a small grid: 7 parameters). Times: the motion model (Klipper's planner) under the "
            "profile's limits. Wall times on 2 shared cores (nice 10): noisy.", "",
@@ -235,11 +240,11 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.points < 1 or not args.crop_mm > 0:
         ap.error("--points must be >= 1 and --crop-mm > 0")
-    tune = PartTuneParams(rms_mm=QUALITY_RMS_MM[args.quality])
+    rms_mm = QUALITY_RMS_MM[args.quality]
     points = qmc.LatinHypercube(d=7, seed=args.seed).random(args.points)
     tree = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=ROOT).stdout
     command = shlex.join(["python", "experiments/tune_whole_part.py", *(argv if argv is not None else sys.argv[1:])])
-    meta = {"command": command, "crop_mm": args.crop_mm, "quality": args.quality, "rms_mm": tune.rms_mm,
+    meta = {"command": command, "crop_mm": args.crop_mm, "quality": args.quality, "rms_mm": rms_mm,
             "points": args.points, "seed": args.seed,
             "versions": {"nozzlepath": f"{nozzlepath.__version__} ({tree.strip()})",
                          "python": platform.python_version(), "numpy": np.__version__, "scipy": scipy.__version__,
@@ -255,7 +260,7 @@ def main(argv=None) -> int:
     for name in args.parts:
         zmap = load_part(name, args.crop_mm, args.seed)
         for printer in args.printers:
-            rows.append(compare(name, zmap, printer, tune, points, log))
+            rows.append(compare(name, zmap, printer, rms_mm, points, log))
             meta["wall_s"] = time.perf_counter() - started
             write_text_atomic(base + ".json", json.dumps({"rows": rows, **meta}, indent=1) + "\n")
             write_text_atomic(base + ".md", markdown(rows, meta))

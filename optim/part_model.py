@@ -32,7 +32,7 @@ Constraints, each a named group (the names the report and the refusals use):
 * ``bead_aspect``: m <= 0.75 d and h_b <= 0.75 d (d the nozzle's bore; PrusaSlicer's largest layer height);
 * ``min_layer``: h_b, h_s >= the thinnest layer (PrusaSlicer's ``min_layer_height``);
 * ``volumetric_flow``: feed * w * height <= the hotend's flow, for the body layer, the skin and the thickest bead;
-* ``segment_rate``: the chord step sqrt(8 t / kappa_max) >= feed / the controller's segments per second;
+* ``segment_rate``: the chord step sqrt(8 t / kappa_max) >= the top's feed / the controller's segments per second;
 * ``lambda_cap``: l <= the cap.
 
 The numbers live in ``cp.Parameter`` objects, so the problem is compiled once and re-solved for every shell count
@@ -89,11 +89,13 @@ class PartData:
         Largest curvature of the design's top (the scallop and the segment rate).
     width_mm, nozzle_mm, min_bead_mm, min_layer_mm, lambda_cap_mm : float, mm
     feed_mm_s : float, mm/s
-        The fastest extruding feed (for the flow and the segment rate).
+        The fastest extruding feed (for the flow).
     flow_mm3_s : float, mm^3/s
         The hotend's volumetric flow.
     segments_per_s : float
         Segments per second the controller plans.
+    top_feed_mm_s : float or None, mm/s
+        The top shell's feed (for the segment rate: its chord steps); None: ``feed_mm_s``.
     """
 
     body_var_s: float
@@ -117,10 +119,12 @@ class PartData:
     feed_mm_s: float
     flow_mm3_s: float
     segments_per_s: float
+    top_feed_mm_s: float | None = None
 
     @property
     def min_step_mm(self) -> float:
-        return self.feed_mm_s / self.segments_per_s
+        top = self.feed_mm_s if self.top_feed_mm_s is None else self.top_feed_mm_s
+        return top / self.segments_per_s
 
     @property
     def min_tol_mm(self) -> float:
@@ -168,7 +172,8 @@ def check_feasible(d: PartData) -> None:
         if t_max < t_min:
             _refuse(name, f"the top interior {name} target {target:g} mm needs a top tol <= {t_max:.4g} mm "
                           f"(predicted {name} {c:.4g} + {k:.4g} x tol), but the segment rate needs a top tol >= "
-                          f"{t_min:.4g} mm (steps >= feed {d.feed_mm_s:g} mm/s / {d.segments_per_s:g} segments/s at "
+                          f"{t_min:.4g} mm (steps >= the top's feed {d.min_step_mm * d.segments_per_s:g} mm/s / "
+                          f"{d.segments_per_s:g} segments/s at "
                           f"the top's curvature {d.kappa_max_per_mm:.4g} /mm); raise the target or lower the feed")
     h_cap = MAX_LAYER_SHARE * d.nozzle_mm
     h_flow = d.flow_mm3_s / (d.feed_mm_s * d.width_mm)

@@ -84,10 +84,14 @@ def time_shares(text: str, printer: PrinterProfile, n_shells: int) -> TimeShares
     return TimeShares(float(t[body_var].sum()), float(t[fixed].sum() + est.dwell_s), inner, top)
 
 
-def machine_for(printer: PrinterProfile, machine: MachineParams, part) -> MachineParams:
-    """``machine`` with the printer's retraction and the part centred on its bed (as ``slice`` places it)."""
-    from nozzlepath.cli.printer_args import machine_for_printer
+def machine_for(printer: PrinterProfile, machine: MachineParams, part, params: SliceParams) -> MachineParams:
+    """``machine`` with the printer's retraction and the part centred on its bed (as ``slice`` places it); where
+    ``machine`` prints features at their own feeds (``slice`` without ``--feed``: the profile's), the profile's
+    feeds through the beads of ``params`` (their flow bound changes with the bead heights)."""
+    from nozzlepath.cli.printer_args import machine_for_printer, profile_feeds
 
+    if machine.feature_feeds_mm_min:
+        machine = profile_feeds(machine, printer, params)
     return machine_for_printer(machine, printer, retract_given=False, offset_given=False, toolpath=part)
 
 
@@ -101,7 +105,7 @@ def measure(zmap: ZMap, nozzle: Nozzle, params: SliceParams, machine: MachinePar
     from nozzlepath.sim.simulate import SimulationParams, simulate
 
     part = slice_part(zmap, nozzle, params)
-    m = machine_for(printer, machine, part)
+    m = machine_for(printer, machine, part, params)
     rendered = render_gcode(part, m, printer)
     shares = time_shares(rendered.text, printer, part.n_shells)
     sim = simulate(parse_gcode(rendered.text, source="the tuned slice"), zmap,

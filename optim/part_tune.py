@@ -2,12 +2,14 @@
 
 :func:`tune_part` slices the part once at ``slice``'s defaults (the reference, :func:`optim.part_time.measure`),
 calibrates :mod:`optim.part_model` on it (time shares, top RMS and p99), solves the GP for every shell count in
-``shells`` with the one compiled problem and takes the fastest. :func:`verify_part` slices, times and simulates
-that choice; where the measured top misses a target or its RMS is more than :data:`PREDICTION_TOLERANCE` off the
-prediction, the error model of that kind of top (one shell on the body's stair steps, or two and more) is refitted
-to this part's measured slices (:func:`fit_error`: the line through the reference and the verified slice, later
-the last two verified) and the GP re-solved (:data:`RECALIBRATIONS`); the report gives the last verified choice
-that met the targets (its prediction the best informed; else the last one).
+``shells`` with the one compiled problem and takes the fastest; where the prior error model (shares measured on the
+shipped dome) leaves no top tol for the target, the reference is sliced again at a finer top tol
+(:data:`FINE_TOL_SHARE`) and the line through this part's two slices decides. :func:`verify_part` slices, times
+and simulates that choice; where the measured top misses a target or its RMS is more than
+:data:`PREDICTION_TOLERANCE` off the prediction, the error model of that kind of top (one shell on the body's
+stair steps, or two and more) is refitted to this part's measured slices (:func:`fit_error`: the line through the
+reference and the verified slice, later the last two verified) and the GP re-solved (:data:`RECALIBRATIONS`); the
+report gives the last verified choice that met the targets (its prediction the best informed; else the last one).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from nozzlepath.paths.part.slice_params import QUALITY_RMS_MM, LayerPlan, SliceP
 from nozzlepath.paths.toolpath import MachineParams
 from nozzlepath.surface.zmap import ZMap
 
+from .model import InfeasibleError
 from .part_model import CONSTRAINT_GROUPS, PartData, PartModel, PartSolution
 from .part_time import Measured, measure
 
@@ -47,6 +50,8 @@ RECALIBRATIONS = 3
 PREDICTION_TOLERANCE = 0.10
 #: Two slices' top tols closer than this share of the larger one do not fix a slope: the prior's is kept.
 MIN_TOL_SPREAD = 0.2
+#: Where the prior leaves no top tol for the target, the reference is sliced again at this share of its top tol.
+FINE_TOL_SHARE = 1.0 / 3.0
 #: The hotend's volumetric flow when the printer profile gives none (mm^3/s): E3D's figure for a V6 with PLA.
 DEFAULT_FLOW_MM3_S = 11.0
 #: Curvature (1/mm) of the design taken at this percentile of its nodes (a crease's single row is left out).
@@ -88,6 +93,14 @@ class PartTuneParams:
     segments_per_s: float = 200.0
     shells: tuple = (1, 2, 3, 4)
 
+    @classmethod
+    def for_printer(cls, printer: PrinterProfile, rms_mm: float | None = None) -> PartTuneParams:
+        """The defaults with ``printer``'s hotend flow (where its profile gives one) and the RMS target."""
+        changes = {} if rms_mm is None else {"rms_mm": rms_mm}
+        if printer.max_flow_mm3_s is not None:
+            changes["flow_mm3_s"] = printer.max_flow_mm3_s
+        return cls(**changes)
+
     def __post_init__(self):
         s = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
         s("rms_mm", TOLERANCE_MM.check("rms_mm", self.rms_mm))
@@ -122,6 +135,7 @@ class PartTuneResult:
     data: PartData
     solve_time_s: float
     wall_time_s: float
+    observed: tuple = ()
 
     def to_dict(self) -> dict:
         sol, ref = self.solution, self.calibration.measured
@@ -222,8 +236,14 @@ def _data(cal: Calibration, p: PartTuneParams, machine: MachineParams, inner: in
         inner_shells=inner, rms_floor_mm=rms_floor, k_rms=k_rms, p99_floor_mm=p99_floor, k_p99=k_p99,
         rms_mm=p.rms_mm, p99_mm=p.p99_mm, scallop_mm=p.scallop_mm, kappa_max_per_mm=cal.kappa_max_per_mm,
         width_mm=w, nozzle_mm=p.nozzle_mm, min_bead_mm=sp.stair.min_bead_mm, min_layer_mm=p.min_layer_mm,
-        lambda_cap_mm=p.lambda_cap_mm, feed_mm_s=machine.feed_mm_min / 60.0, flow_mm3_s=p.flow_mm3_s,
-        segments_per_s=p.segments_per_s)
+        lambda_cap_mm=p.lambda_cap_mm, feed_mm_s=fastest_feed_mm_min(machine) / 60.0, flow_mm3_s=p.flow_mm3_s,
+        segments_per_s=p.segments_per_s,
+        top_feed_mm_s=dict(machine.feature_feeds_mm_min).get("top_skin", machine.feed_mm_min) / 60.0)
+
+
+def fastest_feed_mm_min(machine: MachineParams) -> float:
+    """The fastest extruding feed ``machine`` prints at (mm/min): the print feed or a feature's."""
+    return max([machine.feed_mm_min, *(f for _, f in machine.feature_feeds_mm_min)])
 
 
 def calibrate(zmap: ZMap, nozzle: Nozzle, printer: PrinterProfile, machine: MachineParams,
@@ -237,8 +257,6 @@ def calibrate(zmap: ZMap, nozzle: Nozzle, printer: PrinterProfile, machine: Mach
 def solve_all(model: PartModel, cal: Calibration, params: PartTuneParams, machine: MachineParams,
               seen=None) -> tuple[PartSolution, PartData, tuple, float]:
     """Solve for every shell count; (the fastest, its data, every count's outcome, solve seconds)."""
-    from .model import InfeasibleError
-
     best, candidates, solve_s, last = None, [], 0.0, None
     for n in params.shells:
         data = _data(cal, params, machine, n - 1, seen)
@@ -273,9 +291,28 @@ def tune_part(zmap: ZMap, nozzle: Nozzle, printer: PrinterProfile, machine: Mach
     base = base or SliceParams(z_hop_mm=printer.z_hop_mm)
     cal = calibration or calibrate(zmap, nozzle, printer, machine, base)
     model = model or PartModel()
-    sol, data, candidates, solve_s = solve_all(model, cal, params, machine)
+    observed = ()
+    try:
+        sol, data, candidates, solve_s = solve_all(model, cal, params, machine)
+    except InfeasibleError as exc:
+        if exc.constraint not in ("rms", "p99"):
+            raise
+        # The prior's floor (a share of the reference's error, measured on the dome) leaves no top tol for the
+        # target: this part's own second point, the reference at a finer top tol, fixes its line.
+        fine = dataclasses.replace(cal.params, top_tol_mm=FINE_TOL_SHARE * cal.params.top_tol_mm)
+        m = measure(zmap, nozzle, fine, machine, printer)
+        observed = ((cal.params.stair.skin_layers == 1, fine.top_tol_mm, m.rms_mm, m.p99_mm),)
+        sol, data, candidates, solve_s = solve_all(model, cal, params, machine, seen_of(observed))
     return PartTuneResult(params, sol, choice_params(base, sol), candidates, cal, data, solve_s,
-                          time.perf_counter() - t0)
+                          time.perf_counter() - t0, observed)
+
+
+def seen_of(observed) -> dict:
+    """{one shell (bool): [(top tol, RMS, p99), ...]} of ``observed`` ((one shell, tol, RMS, p99), ...), in order."""
+    seen = {}
+    for one, *point in observed:
+        seen.setdefault(one, []).append(tuple(point))
+    return seen
 
 
 @dataclass(frozen=True)
@@ -342,7 +379,7 @@ def verify_part(result: PartTuneResult, zmap: ZMap, nozzle: Nozzle, printer: Pri
     choice that met the targets (else the last) is the one returned."""
     model = model or PartModel()
     tried = [(result, measure(zmap, nozzle, result.slice_params, machine, printer))]
-    seen = {}
+    seen = seen_of(result.observed)
     while len(tried) <= RECALIBRATIONS:
         result, measured = tried[-1]
         sol = result.solution

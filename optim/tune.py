@@ -528,10 +528,11 @@ def run_part(args) -> int:
     """``--slice``: tune the whole part for ``--printer``, verify, report; exit 0, 4 (a target missed) or raise."""
     from nozzlepath.cli.common import EXIT_OK, nozzle_from_args, surface_from_args, surface_inputs
     from nozzlepath.cli.paths import require_suffix
-    from nozzlepath.cli.printer_args import printer_from_args
+    from nozzlepath.cli.printer_args import printer_from_args, profile_feeds
     from nozzlepath.cli.slice import DEFAULT_MACHINE
     from nozzlepath.cli.tuned import target_rms_mm
     from nozzlepath.fileio import check_outputs, json_bytes, write_outputs
+    from nozzlepath.paths.part.slice_params import SliceParams
 
     from .part_tune import PartTuneParams, tune_part, verify_part
 
@@ -541,12 +542,15 @@ def run_part(args) -> int:
     if printer is None:
         raise ParameterError("--printer: --slice needs a printer (its motion limits time the part), got 'none'")
     rms = target_rms_mm(args)
-    params = PartTuneParams() if rms is None else PartTuneParams(rms_mm=rms)
+    params = PartTuneParams.for_printer(printer, rms)
     require_suffix(args.json, ".json", "--json")
     require_suffix(args.gcode, ".gcode", "--gcode")
     inputs = surface_inputs(args)
     check_outputs(inputs, {"--json": args.json, "--gcode": args.gcode})
-    machine = DEFAULT_MACHINE if args.feed is None else dataclasses.replace(DEFAULT_MACHINE, feed_mm_min=args.feed)
+    if args.feed is None:  # the profile's feeds per feature, as `slice` prints them
+        machine = profile_feeds(DEFAULT_MACHINE, printer, SliceParams(z_hop_mm=printer.z_hop_mm))
+    else:
+        machine = dataclasses.replace(DEFAULT_MACHINE, feed_mm_min=args.feed)
     zmap, nozzle = surface_from_args(args), nozzle_from_args(args)
     result = tune_part(zmap, nozzle, printer, machine, params)
     print(result.table())

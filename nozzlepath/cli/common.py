@@ -85,11 +85,18 @@ _NOZZLE_MESSAGE_FIELDS = (("tip_diameter", ("tip_diameter",)), ("half_angle", ("
                           ("filament_diameter", ("filament_diameter",)))
 
 
-def add_feed_args(group, machine) -> None:
+def add_feed_args(group, machine, *, profile_feeds: bool = False) -> None:
     """--feed, --travel-feed, --offset, --z-offset: the machine flags of every verb that writes G-code
-    (defaults from ``machine``, a MachineParams)."""
-    group.add_argument("--feed", type=float, default=machine.feed_mm_min, metavar="MM_MIN",
-                       help=f"print feed rate of G1 moves (default {machine.feed_mm_min:g})")
+    (defaults from ``machine``, a MachineParams; with ``profile_feeds`` --feed defaults to None, the printer
+    profile's feeds per feature)."""
+    if profile_feeds:
+        group.add_argument("--feed", type=float, metavar="MM_MIN",
+                           help="print feed rate of every G1 move (default: the printer profile's feed for each "
+                                "feature, within its speed and hotend flow limits; "
+                                f"{machine.feed_mm_min:g} with --printer none)")
+    else:
+        group.add_argument("--feed", type=float, default=machine.feed_mm_min, metavar="MM_MIN",
+                           help=f"print feed rate of G1 moves (default {machine.feed_mm_min:g})")
     group.add_argument("--travel-feed", type=float, default=machine.travel_feed_mm_min, metavar="MM_MIN",
                        help=f"travel feed rate of G0 moves (default {machine.travel_feed_mm_min:g})")
     group.add_argument("--offset", metavar="X,Y", help="G-code X,Y of grid node (0, 0) in mm (default: the part "

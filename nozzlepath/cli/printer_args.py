@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
 from ..errors import ParameterError
-from ..gcode.printer import DEFAULT_PRINTER, PrinterProfile, builtin_names, resolve_printer
+from ..gcode.printer import DEFAULT_PRINTER, FEED_KEYS, PrinterProfile, builtin_names, resolve_printer
+
+#: Run features laid as conformal shells (their tallest bead is the lowest shell's thickest); the rest are planar.
+SHELL_FEATURES = ("skin", "top_skin", "skin_perimeter")
 
 
 def add_printer_args(p) -> None:
@@ -68,6 +72,26 @@ def machine_for_printer(machine, printer: PrinterProfile | None, *, retract_give
 
         changes["offset_mm"] = centred_offset_mm(toolpath, printer)
     return dataclasses.replace(machine, **changes)
+
+
+def profile_feeds(machine, printer: PrinterProfile, params):
+    """``machine`` printing every feature at ``printer``'s feed for it (:meth:`PrinterProfile.feature_feed_mm_min`),
+    each lowered to the printer's XY speed limit and to its hotend's flow (``max_flow_mm3_s``) through the
+    feature's tallest bead of ``params`` (a SliceParams: the planar layers' height, or the lowest shell's thickest
+    bead) at the bead width; ``feed_mm_min`` (features without a key) is the print feed, lowered the same way."""
+    lim = printer.limits
+    xy = 60.0 * min(lim.max_velocity_mm_s, lim.max_feed_mm_s[0], lim.max_feed_mm_s[1])
+    w, stair = params.layers.width_mm, params.stair
+    planar_mm, shell_mm = max(stair.first_layer_mm, stair.layer_mm), max(stair.max_bead_mm, stair.skin_mm)
+
+    def bounded(feed, height_mm):
+        flow = math.inf if printer.max_flow_mm3_s is None else 60.0 * printer.max_flow_mm3_s / (w * height_mm)
+        return min(feed, xy, flow)
+
+    feeds = tuple((f, bounded(printer.feature_feed_mm_min(f), shell_mm if f in SHELL_FEATURES else planar_mm))
+                  for features in FEED_KEYS.values() for f in features)
+    return dataclasses.replace(machine, feed_mm_min=bounded(printer.print_feed_mm_min, max(planar_mm, shell_mm)),
+                               feature_feeds_mm_min=feeds)
 
 
 def check_design_fits(zmap, printer: PrinterProfile | None, machine, *, offset_given: bool, inset_mm: float) -> None:

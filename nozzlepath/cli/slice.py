@@ -30,13 +30,15 @@ from .printer_args import (
     machine_for_printer,
     printer_from_args,
     printer_inputs,
+    profile_feeds,
     travel_report,
 )
 from .tuned import add_target_args, tuned_slice_params
 
 _S, _L, _P = Staircase(), LayerPlan(), SliceParams()
-#: A whole part prints at PrusaSlicer's perimeter speed (45 mm/s) unless --feed says otherwise, and retracts only
-#: before travels of 2 mm or more (PrusaSlicer's default ``retract_before_travel``).
+#: With --printer none a whole part prints at PrusaSlicer's perimeter speed (45 mm/s) unless --feed says otherwise
+#: (with a printer: the profile's feeds per feature), and retracts only before travels of 2 mm or more
+#: (PrusaSlicer's default ``retract_before_travel``).
 DEFAULT_MACHINE = MachineParams(feed_mm_min=2700.0, retract_min_travel_mm=2.0)
 _M = DEFAULT_MACHINE
 
@@ -112,7 +114,7 @@ def add_parser(sub):
                    help="travels shorter than this are not retracted, as PrusaSlicer's retract_before_travel "
                         f"(default {_M.retract_min_travel_mm:g})")
     m.add_argument("--relative-e", action="store_true", help="relative E (M83) instead of absolute (M82)")
-    add_feed_args(m, _M)
+    add_feed_args(m, _M, profile_feeds=True)
     add_target_args(s)
     add_printer_args(p)
     add_report_args(p, json_help="write the slice report as JSON (keys in the README)",
@@ -156,12 +158,15 @@ def params_from_args(args, printer) -> tuple[SliceParams, MachineParams]:
                              top_tol_mm=args.top_tol,
                              allow_unprintable=args.allow_unprintable,
                              require_conformal=args.require_conformal, z_hop_mm=hop)
-        machine = MachineParams(feed_mm_min=args.feed, travel_feed_mm_min=args.travel_feed,
+        machine = MachineParams(feed_mm_min=_M.feed_mm_min if args.feed is None else args.feed,
+                                travel_feed_mm_min=args.travel_feed,
                                 retract_mm=args.retract if args.retract is not None else _M.retract_mm,
                                 retract_min_travel_mm=args.retract_min_travel,
                                 relative_e=args.relative_e,
                                 offset_mm=parse_xy(args.offset, "--offset") if args.offset is not None else (0.0, 0.0),
                                 z_offset_mm=args.z_offset)
+        if args.feed is None and printer is not None:  # the profile's feeds rule unless --feed is given
+            machine = profile_feeds(machine, printer, params)
     except ParameterError as exc:
         raise _naming_flag(exc) from None
     return params, machine
@@ -228,7 +233,8 @@ def slice_from_args(args, printer, params: SliceParams, machine: MachineParams) 
                           retract_feed_mm_min=machine.retract_feed_mm_min,
                           retract_min_travel_mm=machine.retract_min_travel_mm)
     report.update(travel_report(part.travels), printer=printer.name if printer else "none", toolhead=head_dict(nozzle),
-                  offset_mm=list(machine.offset_mm), z_offset_mm=machine.z_offset_mm)  # the file's placement comment
+                  offset_mm=list(machine.offset_mm), z_offset_mm=machine.z_offset_mm,  # the file's placement comment
+                  feeds_mm_min=dict(machine.feature_feeds_mm_min))
     if rendered.est_print_time_s is not None:
         report["est_print_time_s"] = rendered.est_print_time_s
     if part.regions is not None:
@@ -256,6 +262,8 @@ def run(args) -> int:
     outputs = {"-o/--output": args.output, "--json": args.json, "--plot": args.plot}
     check_outputs(inputs, outputs)
     params, tuned = tuned_slice_params(args, printer, params, machine)
+    if tuned is not None and machine.feature_feeds_mm_min:  # the profile's feeds through the chosen beads
+        machine = profile_feeds(machine, printer, params)
     sliced = slice_from_args(args, printer, params, machine)
     report = sliced.report
     if tuned is not None:

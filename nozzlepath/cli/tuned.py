@@ -45,6 +45,6 @@ def tuned_slice_params(args, printer, params, machine):
     from .common import nozzle_from_args, surface_from_args
 
     zmap, nozzle = surface_from_args(args), nozzle_from_args(args)
-    result = tune_part(zmap, nozzle, printer, machine, PartTuneParams(rms_mm=rms), base=params)
+    result = tune_part(zmap, nozzle, printer, machine, PartTuneParams.for_printer(printer, rms), base=params)
     check = verify_part(result, zmap, nozzle, printer, machine)
     return check.result.slice_params, dict(check.result.to_dict(), **check.to_dict())

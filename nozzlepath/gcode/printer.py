@@ -150,6 +150,16 @@ class MotionLimits:
         return math.sqrt(junction_deviation_mm * accel_mm_s2 / (math.sqrt(2.0) - 1.0))
 
 
+#: Profile keys of the feeds per feature -> the run features (:data:`nozzlepath.gcode.write.FEATURE_TYPES`) they set.
+FEED_KEYS = {
+    "perimeter_feed_mm_min": ("perimeter", "external_perimeter", "skin_perimeter"),
+    "infill_feed_mm_min": ("infill",),
+    "solid_infill_feed_mm_min": ("solid_infill",),
+    "shell_feed_mm_min": ("skin",),
+    "top_shell_feed_mm_min": ("top_skin",),
+}
+
+
 @dataclass(frozen=True)
 class PrinterProfile:
     """One printer: bed, flavour, motion limits, materials, retraction, fan, start and end code.
@@ -180,6 +190,12 @@ class PrinterProfile:
         Part fan speed from the first extruding move, 0-100.
     print_feed_mm_min, travel_feed_mm_min : float
         Default print and travel feeds (each move is still limited per axis).
+    perimeter_feed_mm_min, infill_feed_mm_min, solid_infill_feed_mm_min, shell_feed_mm_min, top_shell_feed_mm_min :
+    float or None
+        Feeds per feature (:data:`FEED_KEYS`: perimeters, sparse infill, the body's top and bottom solid layers, the
+        inner conformal shells, the top shell); None: ``print_feed_mm_min``.
+    max_flow_mm3_s : float or None
+        The hotend's volumetric flow limit (mm^3/s); None: no limit.
     start_gcode, end_gcode : str
         :class:`string.Template` texts (``${name}``, names in :data:`TEMPLATE_VARIABLES`).
     toolhead : Nozzle or None
@@ -205,6 +221,12 @@ class PrinterProfile:
     fan_percent: float = 100.0
     print_feed_mm_min: float = 1200.0
     travel_feed_mm_min: float = 6000.0
+    perimeter_feed_mm_min: float | None = None
+    infill_feed_mm_min: float | None = None
+    solid_infill_feed_mm_min: float | None = None
+    shell_feed_mm_min: float | None = None
+    top_shell_feed_mm_min: float | None = None
+    max_flow_mm3_s: float | None = None
     start_gcode: str = ""
     end_gcode: str = ""
     toolhead: Nozzle | None = None
@@ -229,11 +251,23 @@ class PrinterProfile:
         s("z_hop_mm", CLEARANCE_MM.check("z_hop_mm", self.z_hop_mm))
         for name in ("retract_feed_mm_min", "print_feed_mm_min", "travel_feed_mm_min"):
             s(name, FEED_MM_MIN.check(name, getattr(self, name)))
+        for name in FEED_KEYS:
+            if getattr(self, name) is not None:
+                s(name, FEED_MM_MIN.check(name, getattr(self, name)))
+        if self.max_flow_mm3_s is not None:
+            s("max_flow_mm3_s", number("max_flow_mm3_s", self.max_flow_mm3_s, low=0.0, low_open=True, high=1e4))
         if not isinstance(self.firmware_retraction, bool):
             raise ParameterError(f"firmware_retraction must be true or false, got {self.firmware_retraction!r}")
         s("fan_percent", number("fan_percent", self.fan_percent, low=0.0, high=100.0))
         for name in ("start_gcode", "end_gcode"):
             _check_template(name, _text(name, getattr(self, name)))
+
+    def feature_feed_mm_min(self, feature: str) -> float:
+        """The profile's feed (mm/min) for a run of ``feature`` (a :data:`FEED_KEYS` feature; others: the print
+        feed), before any limit."""
+        key = next((k for k, features in FEED_KEYS.items() if feature in features), None)
+        value = None if key is None else getattr(self, key)
+        return self.print_feed_mm_min if value is None else value
 
     @property
     def supports_m73(self) -> bool:

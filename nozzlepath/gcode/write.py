@@ -299,6 +299,7 @@ def _runs(placed: _Placed, m: MachineParams, printer: PrinterProfile | None, ann
     """The rows of the first travel, the runs, their travels and retractions, with the annotator's notes."""
     rows = _Rows()
     firmware = printer is not None and printer.firmware_retraction
+    feeds = dict(m.feature_feeds_mm_min)  # the feed of each run: its feature's, else the print feed
     n = len(placed.passes)
     e = 0.0
     rows.add(_TRAVEL, placed.travels[0], None, m.travel_feed_mm_min)
@@ -312,7 +313,7 @@ def _runs(placed: _Placed, m: MachineParams, printer: PrinterProfile | None, ann
         if annotator is not None and len(pts) > 1:
             for seg, lines in annotator.segments(p):
                 rows.note(lines, rows.n + seg)
-        rows.add(_EXTRUDE, pts[1:], np.asarray(p.e)[1:], m.feed_mm_min)
+        rows.add(_EXTRUDE, pts[1:], np.asarray(p.e)[1:], feeds.get(getattr(p, "feature", ""), m.feed_mm_min))
         e = float(p.e[-1])
         if k < n - 1 and placed.retract[k + 1]:
             rows.filament(e - m.retract_mm, "retract", m.retract_feed_mm_min, firmware)

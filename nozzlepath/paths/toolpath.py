@@ -204,6 +204,9 @@ class MachineParams:
         Added to every Z.
     header, footer : str or None
         Machine-specific text placed before the generic header / after the generic footer.
+    feature_feeds_mm_min : tuple of (str, float)
+        (run feature, feed mm/min) pairs: runs of those features print at their own feed, every other run at
+        ``feed_mm_min`` (empty: every run at it).
     """
 
     feed_mm_min: float = 1200.0
@@ -216,11 +219,20 @@ class MachineParams:
     z_offset_mm: float = 0.0
     header: str | None = None
     footer: str | None = None
+    feature_feeds_mm_min: tuple = ()
 
     def __post_init__(self):
         s = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
         for name in ("feed_mm_min", "travel_feed_mm_min", "retract_feed_mm_min"):
             s(name, FEED_MM_MIN.check(name, getattr(self, name)))
+        try:
+            pairs = tuple((f, v) for f, v in self.feature_feeds_mm_min)
+        except (TypeError, ValueError):
+            raise ParameterError("feature_feeds_mm_min must be (feature, feed) pairs, got "
+                                 f"{self.feature_feeds_mm_min!r}") from None
+        if any(not isinstance(f, str) for f, _ in pairs):
+            raise ParameterError(f"feature_feeds_mm_min: features must be names, got {self.feature_feeds_mm_min!r}")
+        s("feature_feeds_mm_min", tuple((f, FEED_MM_MIN.check(f"feature_feeds_mm_min[{f!r}]", v)) for f, v in pairs))
         s("retract_mm", RETRACT_MM.check("retract_mm", self.retract_mm))
         s("retract_min_travel_mm", LENGTH_MM.check("retract_min_travel_mm", self.retract_min_travel_mm))
         s("offset_mm", tuple(POSITION_MM.check("offset_mm", v) for v in xy_pair("offset_mm", self.offset_mm)))

@@ -295,6 +295,15 @@ def test_verify_refits_a_conservative_prediction_per_part(monkeypatch):
     assert check.result.solution.top_tol_mm == last["top_tol_mm"]
 
 
+def test_a_prior_that_leaves_no_tol_is_refitted_on_a_finer_reference(monkeypatch):
+    # the reference's RMS (0.0101 mm at tol 0.003) puts the prior's floor (46 %) over the 0.0045 target; this part's
+    # floor is 0.0005: the second reference at tol 0.001 finds the tol that meets it
+    check = _synthetic_part(monkeypatch, lambda t: (0.0005 + 3.2 * t, 2 * (0.0005 + 3.2 * t)))
+    assert check.result.observed and check.result.observed[0][1] == pytest.approx(0.001)
+    assert not check.missed() and check.errors()["top_rms"] <= 0.10
+    assert check.result.solution.top_tol_mm == pytest.approx((0.0045 - 0.0005) / 3.2, rel=1e-3)
+
+
 def test_verify_reports_the_last_choice_that_met_the_targets(monkeypatch):
     # an error that jumps past the target above tol 0.008: the refit overshoots into it, and the reported choice is
     # the last verified slice that met the target, not that miss
@@ -304,3 +313,9 @@ def test_verify_reports_the_last_choice_that_met_the_targets(monkeypatch):
     assert not check.missed() and check.measured.rms_mm <= 0.0045
     met = [r for r in check.history if r["measured_rms_mm"] <= 0.0045]
     assert check.result.solution.top_tol_mm == met[-1]["top_tol_mm"]
+
+
+def test_the_segment_rate_is_the_top_shells_feeds():
+    d = dataclasses.replace(BASE, kappa_max_per_mm=1.0)
+    assert dataclasses.replace(d, top_feed_mm_s=d.feed_mm_s / 2).min_tol_mm == pytest.approx(d.min_tol_mm / 4)
+    assert dataclasses.replace(d, top_feed_mm_s=None).min_tol_mm == d.min_tol_mm

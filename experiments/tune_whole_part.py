@@ -31,7 +31,7 @@ Reported per part and printer: the tuner's measured time against the grid's best
 5 %), the tuner's wall time as a share of the grid's, the tuner's predicted against measured time and RMS for its
 first solve (the error model's prior, constants measured on the shipped dome) and for the reported choice (refitted
 on this part's slices), and ``slice``'s defaults (the reference slice). Writes ``tune_whole_part.{md,json,cmd}``
-under ``--out``, again after every part and printer.
+under ``--out`` (``tune_whole_part_QUALITY.*`` for another ``--quality``), again after every part and printer.
 """
 
 from __future__ import annotations
@@ -185,7 +185,7 @@ def markdown(rows, meta) -> str:
     out = ["# The whole-part tuner against a Latin-hypercube grid", "",
            f"`{meta['command']}`", "",
            f"Central {meta['crop_mm']:g} mm square of each part at 0.1 mm, point tip, the profile's feeds per "
-           "feature (as `slice --printer P` prints without `--feed`); target top interior RMS {meta['rms_mm']:g} mm "
+           f"feature (as `slice --printer P` prints without `--feed`); target top interior RMS {meta['rms_mm']:g} mm "
            f"(`--quality {meta['quality']}`), p99 {2.5 * meta['rms_mm']:g} mm; {meta['points']} grid points per "
            "part and printer (a small grid: 7 parameters). Times: the motion model (Klipper's planner) under the "
            "profile's limits. Wall times on 2 shared cores (nice 10): noisy.", "",
@@ -249,7 +249,7 @@ def main(argv=None) -> int:
             "versions": {"nozzlepath": f"{nozzlepath.__version__} ({tree.strip()})",
                          "python": platform.python_version(), "numpy": np.__version__, "scipy": scipy.__version__,
                          "cvxpy": cvxpy.__version__}}
-    base = os.path.join(args.out, "tune_whole_part")
+    base = os.path.join(args.out, "tune_whole_part" + ("" if args.quality == "normal" else "_" + args.quality))
     os.makedirs(args.out, exist_ok=True)
     started = time.perf_counter()
 

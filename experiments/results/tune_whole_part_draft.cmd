@@ -1,0 +1,1 @@
+python experiments/tune_whole_part.py --parts terrain --quality draft

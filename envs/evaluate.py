@@ -5,7 +5,7 @@
 Every policy plans the whole top of each surface in ``nozzlepath/FallLineTop-v0`` (or its continuous variant, as
 the policy's action space says) with the environment arguments the policy trained with (``env_kwargs`` of the
 ``config.yaml`` beside the model, when there is one). The finished top is written as G-code
-(``nozzlepath.gcode.write``), simulated (``nozzlepath.sim.simulate``: interior RMS and p99 of |H - S|) and timed
+(``nozzlepath.gcode.write``), simulated (``nozzlepath.sim.simulate``: interior RMS and p99 of ``|H - S|``) and timed
 by the motion model (``nozzlepath.gcode.motion.estimate_gcode`` under the environment's limits: the top shell with
 its travels). Policies:
 

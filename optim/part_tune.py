@@ -172,7 +172,7 @@ class PartTuneResult:
 
 
 def design_curvature_per_mm(zmap: ZMap) -> float:
-    """The design's largest curvature (1/mm): |z_xx| + |z_yy| at :data:`CURVATURE_PERCENTILE` of its nodes."""
+    """The design's largest curvature (1/mm): ``|z_xx| + |z_yy|`` at :data:`CURVATURE_PERCENTILE` of its nodes."""
     h = zmap.spacing_mm
     zy, zx = np.gradient(zmap.z, h)
     zyy = np.gradient(zy, h, axis=0)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import operator
 from collections.abc import Sequence
 
 import gymnasium as gym
@@ -20,6 +19,8 @@ from nozzlepath.paths.toolpath import PlanParams
 from nozzlepath.paths.top.steps import MIN_STEP_CELLS, step_rule
 from nozzlepath.surface.zmap import ZMap
 
+from .actions import StepActions, parse_fractions
+from .common import checked_nozzle, checked_render_mode, checked_surfaces, render_figure, rgb_frame
 from .profile import (
     advance,
     greedy_end,
@@ -46,17 +47,7 @@ def _number(name: str, value, low: float, high: float = math.inf, *, low_open: b
     return number(name, value, low=low, low_open=low_open, high=None if high == math.inf else high)
 
 
-def _fractions(name: str, values) -> np.ndarray:
-    try:
-        arr = np.array([float(v) for v in values], dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a sequence of numbers, got {values!r}") from None
-    if arr.size == 0 or not np.isfinite(arr).all() or (arr <= 0).any() or (np.diff(arr) <= 0).any():
-        raise ParameterError(f"{name} must be a non-empty, strictly increasing sequence of numbers > 0, got {values!r}")
-    return arr
-
-
-class StepLengthEnv(gym.Env):
+class StepLengthEnv(StepActions, gym.Env):
     """Choose the step length (NL-line length) of the paper's XY-parallel toolpath planner.
 
     ## Description
@@ -199,31 +190,22 @@ class StepLengthEnv(gym.Env):
         w_excess: float = 0.5,
         excess_clip_tol: float = 10.0,
     ):
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            modes = self.metadata["render_modes"]
-            raise ParameterError(f"render_mode must be None or one of {modes}, got {render_mode!r}")
-        self.render_mode = render_mode
-        if surfaces is not None:
-            surfaces = tuple(surfaces)
-            if not surfaces or not all(isinstance(s, ZMap) for s in surfaces):
-                raise ParameterError("surfaces must be a non-empty sequence of nozzlepath.ZMap (None: random ones)")
-        self.surfaces = surfaces
+        self.render_mode = checked_render_mode(render_mode, self.metadata["render_modes"])
+        self.surfaces = checked_surfaces(surfaces, "random ones")
         self.surface_spec = SurfaceSpec() if surface_spec is None else surface_spec
         if not isinstance(self.surface_spec, SurfaceSpec):
             kind = type(surface_spec).__name__
             raise ParameterError(f"surface_spec must be an envs.surfaces.SurfaceSpec, got {kind}")
-        self.nozzle = Nozzle() if nozzle is None else nozzle
-        if not isinstance(self.nozzle, Nozzle):
-            raise ParameterError(f"nozzle must be a nozzlepath.Nozzle, got {type(nozzle).__name__}")
+        self.nozzle = checked_nozzle(nozzle)
         self.params = PlanParams(width_mm=width_mm, lambda_max_mm=lambda_max_mm, tol_mm=tol_mm, angle_deg=angle_deg)
         if not isinstance(continuous, (bool, np.bool_)):
             raise ParameterError(f"continuous must be True or False, got {continuous!r}")
         self.continuous = bool(continuous)
-        self.step_fractions = _fractions("step_fractions", step_fractions)
+        self.step_fractions = parse_fractions("step_fractions", step_fractions)
         if self.step_fractions[-1] > 1.0:
             raise ParameterError(f"step_fractions must be <= 1 (fractions of lambda_max), got {step_fractions!r}")
         self.min_fraction = _number("min_fraction", min_fraction, 0.0, 1.0 - 1e-9)
-        self.lookahead_mm = _fractions("lookahead_fractions", lookahead_fractions) * self.params.lambda_max_mm
+        self.lookahead_mm = parse_fractions("lookahead_fractions", lookahead_fractions) * self.params.lambda_max_mm
         if n_passes is not None and (not isinstance(n_passes, (int, np.integer)) or isinstance(n_passes, bool)
                                      or n_passes < 1):
             raise ParameterError(f"n_passes must be None (the whole part) or an integer >= 1, got {n_passes!r}")
@@ -333,37 +315,6 @@ class StepLengthEnv(gym.Env):
 
     # --- actions ----------------------------------------------------------------------------
 
-    def fraction_of(self, action) -> float:
-        """The fraction of lambda_max that ``action`` asks for; ParameterError for an action outside the space.
-
-        Continuous: one finite number, clipped to [-1, 1]. Discrete: an integer rung in [0, n - 1].
-        """
-        if self.continuous:
-            try:
-                a = np.asarray(action, dtype=np.float64)
-            except (TypeError, ValueError):
-                a = np.array([np.nan])
-            if a.size != 1 or not np.isfinite(a).all():
-                raise ParameterError(f"action must be one finite number (clipped to [-1, 1]), got {action!r}")
-            a = min(1.0, max(-1.0, float(a.ravel()[0])))
-            return self.min_fraction + 0.5 * (a + 1.0) * (1.0 - self.min_fraction)
-        n = self.step_fractions.size
-        try:
-            k = operator.index(action)
-        except TypeError:
-            k = -1
-        if not 0 <= k < n:
-            raise ParameterError(f"action must be an integer in [0, {n - 1}] (a rung of step_fractions), "
-                                 f"got {action!r}")
-        return float(self.step_fractions[k])
-
-    def action_for_fraction(self, fraction: float):
-        """The action asking for ``fraction`` of lambda_max (continuous: clipped; discrete: the largest rung <= it)."""
-        if self.continuous:
-            f = min(1.0, max(self.min_fraction, float(fraction)))
-            return np.array([2.0 * (f - self.min_fraction) / (1.0 - self.min_fraction) - 1.0], dtype=np.float32)
-        k = int(np.searchsorted(self.step_fractions, float(fraction) * (1 + 1e-9), side="right")) - 1
-        return max(k, 0)
 
     def _feed_per_fraction(self) -> float:
         """Feed advance (mm) per unit fraction: lambda_max cos(alpha_f), the paper's x += lambda cos(alpha_f)."""
@@ -476,11 +427,7 @@ class StepLengthEnv(gym.Env):
             return None
         if self._nls is None:
             raise NozzlePathError("nothing to render yet: call reset() before render()")
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-
-        fig = Figure(figsize=(8, 3.2), dpi=80)
-        canvas = FigureCanvasAgg(fig)
+        fig, canvas = render_figure()
         top, side = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1.6]})
         zm = self._nls.zmap
         x0, x1, y0, y1 = zm.extent_mm
@@ -496,5 +443,4 @@ class StepLengthEnv(gym.Env):
                  ylabel="z (mm)")
         side.legend(loc="best", fontsize=7)
         fig.tight_layout()
-        canvas.draw()
-        return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+        return rgb_frame(canvas)

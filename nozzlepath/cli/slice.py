@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from dataclasses import dataclass
 
@@ -30,12 +31,15 @@ from .printer_args import (
     machine_for_printer,
     printer_from_args,
     printer_inputs,
+    profile_feeds,
     travel_report,
 )
+from .tuned import add_target_args, tuned_slice_params
 
 _S, _L, _P = Staircase(), LayerPlan(), SliceParams()
-#: A whole part prints at PrusaSlicer's perimeter speed (45 mm/s) unless --feed says otherwise, and retracts only
-#: before travels of 2 mm or more (PrusaSlicer's default ``retract_before_travel``).
+#: With --printer none a whole part prints at PrusaSlicer's perimeter speed (45 mm/s) unless --feed says otherwise
+#: (with a printer: the profile's feeds per feature), and retracts only before travels of 2 mm or more
+#: (PrusaSlicer's default ``retract_before_travel``).
 DEFAULT_MACHINE = MachineParams(feed_mm_min=2700.0, retract_min_travel_mm=2.0)
 _M = DEFAULT_MACHINE
 
@@ -111,7 +115,8 @@ def add_parser(sub):
                    help="travels shorter than this are not retracted, as PrusaSlicer's retract_before_travel "
                         f"(default {_M.retract_min_travel_mm:g})")
     m.add_argument("--relative-e", action="store_true", help="relative E (M83) instead of absolute (M82)")
-    add_feed_args(m, _M)
+    add_feed_args(m, _M, profile_feeds=True)
+    add_target_args(s)
     add_printer_args(p)
     add_report_args(p, json_help="write the slice report as JSON (keys in the README)",
                     plot_help="plot a cross-section of the part and the top shell's paths")
@@ -126,7 +131,7 @@ _FLAGS = {"first_layer_height_mm": "--first-layer-height", "layer_height_mm": "-
           "support_layers": "--support-layers", "lambda_max_mm": "--lambda-max", "top_tol_mm": "--top-tol",
           "tol_mm": "--tol", "reach_tol_mm": "--reach-tol", "skin_angle_deg": "--skin-angle", "z_hop_mm": "--z-hop",
           "feed_mm_min": "--feed", "travel_feed_mm_min": "--travel-feed", "retract_mm": "--retract",
-          "retract_min_travel_mm": "--retract-min-travel", "offset_mm": "--offset",
+          "retract_min_travel_mm": "--retract-min-travel", "offset_mm": "--offset", "rms_mm": "--target-rms",
           "z_offset_mm": "--z-offset", "layer heights": "--layer-height/--first-layer-height",
           "skin_height_mm and min_bead_height_mm": "--skin-height/--min-bead-height",
           "skin_height_mm and max_bead_height_mm": "--skin-height/--max-bead-height",
@@ -154,25 +159,33 @@ def params_from_args(args, printer) -> tuple[SliceParams, MachineParams]:
                              top_tol_mm=args.top_tol,
                              allow_unprintable=args.allow_unprintable,
                              require_conformal=args.require_conformal, z_hop_mm=hop)
-        machine = MachineParams(feed_mm_min=args.feed, travel_feed_mm_min=args.travel_feed,
+        machine = MachineParams(feed_mm_min=_M.feed_mm_min if args.feed is None else args.feed,
+                                travel_feed_mm_min=args.travel_feed,
                                 retract_mm=args.retract if args.retract is not None else _M.retract_mm,
                                 retract_min_travel_mm=args.retract_min_travel,
                                 relative_e=args.relative_e,
                                 offset_mm=parse_xy(args.offset, "--offset") if args.offset is not None else (0.0, 0.0),
                                 z_offset_mm=args.z_offset)
+        if args.feed is None and printer is not None:  # the profile's feeds rule unless --feed is given
+            machine = profile_feeds(machine, printer, params)
     except ParameterError as exc:
         raise _naming_flag(exc) from None
     return params, machine
 
 
-def self_check(text: str, zmap, nozzle, params: SliceParams, machine: MachineParams, *, quiet: bool) -> dict:
+def self_check(text: str, zmap, nozzle, params: SliceParams, machine: MachineParams, *, quiet: bool,
+               moves=None) -> dict:
     """The written file read back and simulated: collisions against the material laid before each move, over-fill
-    and the top surface's error (``simulate``'s keys; README, section slice)."""
+    and the top surface's error (``simulate``'s keys; README, section slice). ``moves``: the file's moves where
+    the writer has read them already (:attr:`~nozzlepath.gcode.write.Rendered.moves`)."""
     from ..gcode.read import parse_gcode
     from ..sim.collision import CollisionParams
     from ..sim.simulate import SimulationParams, simulate
 
-    moves = parse_gcode(text, source="the sliced part")
+    if moves is None:
+        moves = parse_gcode(text, source="the sliced part")
+    else:
+        moves = dataclasses.replace(moves, source="the sliced part")
     sim = simulate(moves, zmap, SimulationParams(offset_mm=machine.offset_mm, z_offset_mm=machine.z_offset_mm,
                                                  bead_width_mm=params.layers.width_mm),
                    nozzle=nozzle, collision=CollisionParams(tol_mm=params.tol_mm, clearance_mm=0.5 * params.z_hop_mm),
@@ -226,12 +239,14 @@ def slice_from_args(args, printer, params: SliceParams, machine: MachineParams) 
                           retract_feed_mm_min=machine.retract_feed_mm_min,
                           retract_min_travel_mm=machine.retract_min_travel_mm)
     report.update(travel_report(part.travels), printer=printer.name if printer else "none", toolhead=head_dict(nozzle),
-                  offset_mm=list(machine.offset_mm), z_offset_mm=machine.z_offset_mm)  # the file's placement comment
+                  offset_mm=list(machine.offset_mm), z_offset_mm=machine.z_offset_mm,  # the file's placement comment
+                  feeds_mm_min=dict(machine.feature_feeds_mm_min))
     if rendered.est_print_time_s is not None:
         report["est_print_time_s"] = rendered.est_print_time_s
     if part.regions is not None:
         report["top_regions"] = part.regions.to_dict()
-    report["self_check"] = check = self_check(rendered.text, zmap, nozzle, params, machine, quiet=args.quiet)
+    report["self_check"] = check = self_check(rendered.text, zmap, nozzle, params, machine,
+                                                  quiet=args.quiet, moves=rendered.moves)
     if check["collisions"]:
         w = check["worst"]
         raise CollisionError(
@@ -253,8 +268,13 @@ def run(args) -> int:
     inputs = dict(surface_inputs(args), **printer_inputs(args))
     outputs = {"-o/--output": args.output, "--json": args.json, "--plot": args.plot}
     check_outputs(inputs, outputs)
+    params, tuned = tuned_slice_params(args, printer, params, machine)
+    if tuned is not None and machine.feature_feeds_mm_min:  # the profile's feeds through the chosen beads
+        machine = profile_feeds(machine, printer, params)
     sliced = slice_from_args(args, printer, params, machine)
     report = sliced.report
+    if tuned is not None:
+        report["tuned"] = tuned
     figure = None
     if args.plot:
         from ..plot.slice import plot_slice

@@ -107,8 +107,8 @@ def test_left_surface_equals_brute_force(seed, face, nan_share):
     r = face / 2
     k = int(math.floor(r / h + 1e-9))
     got = left_surface(nls)
-    rims = brute_face_rim(nls.z_nl, h, r, "min")
-    tol = rim_tolerance_mm(nls.z_nl, h, r)
+    rims = brute_face_rim(nls.z_nl, h, r, "min", angles=4096)
+    tol = rim_tolerance_mm(nls.z_nl, h, r, reference=4096)
     for i in range(n):
         for j in range(n):
             best = np.inf
@@ -125,8 +125,8 @@ def test_left_surface_equals_brute_force(seed, face, nan_share):
                 best, rim = max(best, z[i, j]), max(rim, z[i, j])
             if best == np.inf and rim == np.inf:
                 assert np.isnan(got[i, j])
-            else:  # the sampled rim misses its lowest point by at most the documented bound
-                assert min(best, rim) - 1e-9 <= got[i, j] <= min(best, rim) + tol
+            else:  # either sampled rim misses its lowest point by at most the documented bound
+                assert abs(got[i, j] - min(best, rim)) <= tol
 
 
 def test_footprint_is_the_nodes_within_the_radius():

@@ -434,20 +434,22 @@ def test_a_cone_and_a_named_duct_are_named():
     w.go((5.2, 6.0, 0.5))  # 1 mm beside the post, 0.5 mm below its top: the cone (foot at 0.5 mm, 45 deg) is in it
     r = run(w, nozzle=FACE).report["collisions"]
     h = float(beads_from_moves(w.moves(), SimulationParams(bead_width_mm=0.45)).height_mm[-1])
-    # under a face each layer's bead rests on the one below where that lies within the face's radius under its
-    # hanging bottom (deposit.beads.rasterise): the post's top, layer by layer
-    top = 0.2
-    for z in (0.4, 0.6, 0.8, 1.0):
-        top = top + h if z - h - 0.5 <= top < z - h else z
+    # under a face each layer's bead rests, node by node, on the one below where that lies within the face's radius
+    # under its hanging bottom (deposit.beads.rasterise): the post's top u off its centre line, layer by layer
+    def top(u):
+        t = 0.2 - edge_drop_mm(u, 0.45, h)  # the first layer hangs from the tip: nothing under it
+        for z in (0.4, 0.6, 0.8, 1.0):
+            t = t + h - edge_drop_mm(u, 0.45, h) if z - h - 0.5 <= t < z - h else z - edge_drop_mm(u, 0.45, h)
+        return t
     # the top layer's nodes u off its centre line, 1 - u from the tip: under the cone's 1 - u - 0.5
-    expected = max(top - edge_drop_mm(u, 0.45, h) - 0.5 - (1.0 - u - 0.5) for u in (0.0, 0.1, 0.2))
+    expected = max(top(u) - 0.5 - (1.0 - u - 0.5) for u in (0.0, 0.1, 0.2))
     assert r["worst"]["part"] == "cone" and r["worst"]["penetration_mm"] == pytest.approx(expected, abs=1e-9)
     duct = FACE.replace(parts=(Part("box", (2.0, 2.0), 0.2, (0.0, -2.0), name="fan duct"),))
     w.go((5.2, 7.0, 1.0))
     w.go((5.2, 7.0, 0.5))  # 2 mm beside it: out of the cone's reach, under the duct 0.2 mm up
     r = run(w, nozzle=duct).report["collisions"]
     # the duct, 0.2 mm up from 1 to 3 mm in front of the tip, is deeper in the post than the cone at 1 mm too
-    assert r["worst"]["part"] == "fan duct" and r["worst"]["penetration_mm"] == pytest.approx(top - 0.7, abs=1e-9)
+    assert r["worst"]["part"] == "fan duct" and r["worst"]["penetration_mm"] == pytest.approx(top(0.0) - 0.7, abs=1e-9)
     assert r["by_part"] == {"tip face": 0, "cone": 0, "fan duct": r["collisions"]} and r["collisions"] >= 2
 
 

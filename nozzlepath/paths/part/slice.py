@@ -179,16 +179,17 @@ def slice_part(zmap: ZMap, nozzle: Nozzle | None = None, params: SliceParams | N
     clamped = raised = 0
     nls = {}
     # what is printed before each shell as the simulator reads it back: the body's beads, then the shells'
-    printed = laid_top_of_runs(join.runs, zmap, nozzle) if along else None
+    printed = laid_top_of_runs(join.runs, zmap, nozzle) if face else None
     for j in range(1, n + 1):
         # Shell j lies on S_j, raised where the shells below stand above S_{j-1} to a shell height above them:
-        # its C-space covers all printed before. With a flat face or a hybrid top (every shell along the fall
-        # lines) "above" is the beads the shells below laid as the simulator reads them back (their caps, their
-        # perimeters' level tops across a slope, their raised stretches); otherwise what the head left of the
-        # shell below. Where the top is planar, the planar layers' top is the obstacle.
+        # its C-space covers all printed before. With a flat face "above" is the beads the shells below laid as
+        # the simulator reads them back (their caps, their perimeters' level tops across a slope, their raised
+        # stretches); with a point tip what the head left of the shell below (on the shared peaks' hybrid top the
+        # laid beads gave more collisions: 3,280 against 2,442). Where the top is planar, the planar layers'
+        # top is the obstacle.
         surface = shell_zmap(zmap, stair, j)
         if j > 1:
-            below = printed if along else left_surface(nls[j - 1])
+            below = printed if face else left_surface(nls[j - 1])
             raised_z = np.where(zmap.mask, np.fmax(surface.z, below + stair.skin_mm), np.nan)
             surface = ZMap(raised_z, zmap.spacing_mm, zmap.origin_mm)
         if planar is not None:
@@ -228,7 +229,7 @@ def slice_part(zmap: ZMap, nozzle: Nozzle | None = None, params: SliceParams | N
         lift = nozzle.tip_radius_mm if face else 0.5 * stair.skin_mm
         runs, n_raised, laid = ride_laid(runs, nls[j].zmap, nozzle, tol, max_raise_mm=lift, under_mm=printed)
         raised += n_raised
-        if along:
+        if face:
             printed = np.fmax(printed, laid)
         join.add_shell(runs, nls[j])
         if join.runs:

@@ -35,6 +35,8 @@ from nozzlepath.tolerances import ZROUND_SLACK
 
 _NO_DIR = np.zeros((1, 2))
 _EMPTY = np.zeros((0, 6))
+# no face (radius 0): no bead rests on a bed, so the kernel reads none of these
+_NO_RUN, _NO_RUN_OF, _NO_UNDER = np.zeros(1, np.int64), np.full((1, 1), -1, np.int64), np.full((1, 1), -np.inf)
 
 
 def written_z_mm(z_mm):
@@ -120,7 +122,7 @@ class PrintedTop:
         prev = _NO_DIR if prev_dir is None else np.asarray(prev_dir, float).reshape(1, 2)
         nxt = _NO_DIR if next_dir is None else np.asarray(next_dir, float).reshape(1, 2)
         rasterise_segments(seg, self.width, self.height, prev, nxt, self.zmap.spacing_mm, self.top, self.owner,
-                           self._touched, self.laid, _EMPTY, self._n_window, 0.0)
+                           self._touched, self.laid, _EMPTY, self._n_window, 0.0, _NO_RUN, _NO_RUN_OF, _NO_UNDER)
         self._account(win, 1)
         self.laid += 1
         return saved

@@ -307,7 +307,7 @@ def test_deviation_matches_the_planners_line_check():
 
 def test_planner_line_check_scores_with_line_deviation():
     """line_check="planner" scores each line with steps.line_deviation (stop = tol); same NL-points either way."""
-    nozzle = Nozzle(tip_diameter_mm=0.4)  # a flat face: its C-space ripples between samples
+    nozzle = Nozzle(tip_diameter_mm=0.4)  # a flat face, resting on the design between samples too
     exact = StepLengthEnv(surface_spec=SMALL, nozzle=nozzle, continuous=True, line_check="planner")
     sampled = StepLengthEnv(surface_spec=SMALL, nozzle=nozzle, continuous=True)
     exact.reset(seed=0)
@@ -324,7 +324,9 @@ def test_planner_line_check_scores_with_line_deviation():
         larger += info["deviation_mm"] > info_sampled["deviation_mm"] + 1e-3
         if done:
             break
-    assert larger > 0  # the ripples the samples miss
+    # the samples' C-space ripples between them, but under the face's rest on the bilinear design
+    # (nozzlepath.cspace.face), which the sampled check follows: both checks see the same deviations
+    assert larger == 0
     with pytest.raises(ParameterError, match="line_check"):
         StepLengthEnv(line_check="exact")
 

@@ -51,8 +51,9 @@ def face_footprint(radius_mm: float, spacing_mm: float) -> np.ndarray:
 def left_surface(nls: NLSurface) -> np.ndarray:
     """L (module docstring): (ny, nx) mm, the lowest face bottom over each node; NaN where N has no value near.
 
-    The face stands at the grid's nodes within r and on its rim between them (:func:`nozzlepath.cspace.face.disc_extreme`
-    of the bilinear N), and may stand beyond the grid's border (over the part's edge there): the ring of nodes
+    The face stands at the grid's nodes within r and on its rim between them
+    (:func:`nozzlepath.cspace.face.disc_extreme` of the bilinear N), and may stand beyond the grid's border (over
+    the part's edge there): the ring of nodes
     within r outside the grid takes the exact C-space (``NLSurface.exact_at``). Positions without a C-space value
     (no sample in reach) are no face position (+inf in the erosion). L is never below S. For a point tip L is
     ``nls.z_nl`` itself.

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from reference import brute_face_rim, rim_tolerance_mm
 
 from nozzlepath import Nozzle, ZMap, nl_surface
 from nozzlepath.cspace.face import RIM_SAMPLES, disc_extreme, rim_angles
-from reference import brute_face_rim, rim_tolerance_mm
 
 
 @pytest.mark.parametrize("angle_deg", [0.0, 23.0, 45.0, 117.0])

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from reference import brute_face_rim, rim_tolerance_mm
 
 from nozzlepath import Nozzle, ZMap, nl_surface
 from nozzlepath.cspace.printability import check_printability, part_names
 from nozzlepath.cspace.reach import face_footprint, face_position, left_surface, reach_gap
-from reference import brute_face_rim, rim_tolerance_mm
 
 # A cone so narrow that it never touches these slopes: the face alone sets the C-space.
 FACE = dict(half_angle_deg=10.0, cone_height_mm=0.5)

@@ -64,19 +64,10 @@ def laid_beads(run: Run, origin_mm, filament_diameter_mm: float) -> Beads:
     return dataclasses.replace(beads, height_source="volume")
 
 
-def laid_top(run: Run, surface: ZMap, nozzle: Nozzle, under_mm: np.ndarray | None = None) -> np.ndarray:
-    """(ny, nx) top (mm) of ``run``'s beads on ``surface``'s grid as the simulator reads them back (squeezed by a
-    flat tip face while fresh, resting on ``under_mm``, the material printed before the run where given:
-    :func:`nozzlepath.deposit.beads.rasterise`); -inf where the run lays nothing."""
-    beads = laid_beads(run, surface.origin_mm, nozzle.filament_diameter_mm)
-    face = fresh_windows(beads.move, beads.start_mm, beads.end_mm, beads.move.size, nozzle.tip_diameter_mm)
-    top, _, _ = rasterise(beads, surface, face=face, under_mm=under_mm)
-    return np.where(np.isfinite(top), top, -np.inf)
-
-
-def laid_top_of_runs(runs, surface: ZMap, nozzle: Nozzle) -> np.ndarray:
-    """(ny, nx) top (mm) of all ``runs``' beads, laid in order, as the simulator reads them back (:func:`laid_top`
-    of each in turn, in one pass); -inf where none lays anything."""
+def laid_top(runs, surface: ZMap, nozzle: Nozzle, under_mm: np.ndarray | None = None) -> np.ndarray:
+    """(ny, nx) top (mm) of ``runs``' beads, laid in order on ``surface``'s grid, as the simulator reads them back
+    (squeezed by a flat tip face while fresh, resting on ``under_mm``, the material printed before them where
+    given: :func:`nozzlepath.deposit.beads.rasterise`); -inf where none lays anything."""
     parts = [laid_beads(r, surface.origin_mm, nozzle.filament_diameter_mm) for r in runs]
     parts = [b for b in parts if b.move.size]
     if not parts:
@@ -87,7 +78,7 @@ def laid_top_of_runs(runs, surface: ZMap, nozzle: Nozzle) -> np.ndarray:
                     ("start_mm", "end_mm", "width_mm", "height_mm", "overfull", "prev_dir", "next_dir")),
                   "run", "volume")
     face = fresh_windows(beads.move, beads.start_mm, beads.end_mm, int(beads.move[-1]) + 1, nozzle.tip_diameter_mm)
-    top, _, _ = rasterise(beads, surface, face=face)
+    top, _, _ = rasterise(beads, surface, face=face, under_mm=under_mm)
     return np.where(np.isfinite(top), top, -np.inf)
 
 
@@ -157,7 +148,6 @@ def _raise_run(run: Run, pyr, kp, zmap: ZMap, sample_mm: float, slack_mm: float,
 
 
 def ride_laid(runs, surface: ZMap, nozzle: Nozzle, tol_mm: float, max_raise_mm: float, *,
-              ground_mm: np.ndarray | None = None,
               under_mm: np.ndarray | None = None) -> tuple[list[Run], int, np.ndarray]:
     """One shell's ``runs`` (print order), each raised over the beads of those before it (module docstring).
 
@@ -175,11 +165,6 @@ def ride_laid(runs, surface: ZMap, nozzle: Nozzle, tol_mm: float, max_raise_mm: 
         Most a tip is raised (mm): the shell's beads stay this close to S_j, under the next shell's surface
         (the slicer passes half a shell height). A segment that would need more (slopes steeper than the cone
         reaches, where level bead tops stand far above S_j) is left as planned, and the self-check reports it.
-    ground_mm : (ny, nx) float, optional
-        Laid beads at or below this height are no obstacle (default S_j). With a flat tip face the slicer passes
-        what the face leaves of S_j (:func:`nozzlepath.cspace.reach.left_surface`): the face riding S_j's
-        C-space presses nothing below it, and the squeezed beads of a descending run lie on it, within the
-        grid's sampling of the face's disc; what this leaves to the cone is the self-check's to find.
     under_mm : (ny, nx) float, optional
         The top of what was printed before the shell (-inf or NaN: nothing): with a flat face the beads rest on
         it and on the shell's earlier beads (:func:`laid_top`).
@@ -194,7 +179,7 @@ def ride_laid(runs, surface: ZMap, nozzle: Nozzle, tol_mm: float, max_raise_mm: 
     slack = RAISE_SHARE * tol_mm
     sample = min(0.25 * h, slack / nozzle.cone_slope)
     reach = nozzle.reach_radius_mm
-    ground = np.where(surface.mask, surface.z if ground_mm is None else np.fmax(surface.z, ground_mm), np.inf)
+    ground = np.where(surface.mask, surface.z, np.inf)
     laid = np.full(surface.shape, -np.inf)
     obstacles = np.zeros(surface.shape, bool)
     kp = kernel_params(nozzle, h)
@@ -218,7 +203,7 @@ def ride_laid(runs, surface: ZMap, nozzle: Nozzle, tol_mm: float, max_raise_mm: 
         out.append(run)
         below = laid if under_mm is None else np.fmax(laid, under_mm)
         with np.errstate(invalid="ignore"):
-            laid = np.fmax(laid, laid_top(run, surface, nozzle, below))
+            laid = np.fmax(laid, laid_top([run], surface, nozzle, below))
             new = (laid > ground) & ~obstacles
         if new.any():
             obstacles |= new

@@ -33,7 +33,7 @@ from ..top.fall_line import FallLineParams, plan_top
 from ..top.planner import plan
 from ..travel import approach, lift_off, travel_between
 from .body import Staircase, infill_area, layer_runs, perimeter_rings, planar_travel, polygons, region
-from .laid import laid_top_of_runs, ride_laid
+from .laid import laid_top, ride_laid
 from .regions import TopRegions, top_regions
 from .runs import FEATURES, Run, polyline_mm
 from .shells import BeadRule, link_runs, pick_schedule, shell_runs, shell_zmap
@@ -179,7 +179,7 @@ def slice_part(zmap: ZMap, nozzle: Nozzle | None = None, params: SliceParams | N
     clamped = raised = 0
     nls = {}
     # what is printed before each shell as the simulator reads it back: the body's beads, then the shells'
-    printed = laid_top_of_runs(join.runs, zmap, nozzle) if face else None
+    printed = laid_top(join.runs, zmap, nozzle) if face else None
     for j in range(1, n + 1):
         # Shell j lies on S_j, raised where the shells below stand above S_{j-1} to a shell height above them:
         # its C-space covers all printed before. With a flat face "above" is the beads the shells below laid as
